@@ -1,0 +1,88 @@
+"""Throughput figures of the simulator and controller, measured in one run (``bimode-edu bench``).
+
+Each figure is the median of ``repeats`` timed runs after one warm-up. All start from the same
+pose (the free-motion pose of ``teleop``) so raw and controlled physics do comparable work.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from . import __version__
+from .sim import BilateralSim
+from .teleop import FREE_PITCH, FREE_TIP, free_motion, pose_for_tip
+
+
+def _median_rate(work: Callable[[], float], repeats: int) -> float:
+    """Median over ``repeats`` of units/s, where ``work()`` returns the units it did."""
+    work()  # warm-up: caches, lazy allocations
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        units = work()
+        rates.append(units / (time.perf_counter() - start))
+    return float(np.median(rates))
+
+
+def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> dict[str, object]:
+    """Measure every figure; ``steps`` ticks per timed run (1 ms each)."""
+    if steps < 10 or repeats < 1 or n_batched < 1:
+        raise ValueError(
+            f"steps={steps}, repeats={repeats}, n_batched={n_batched}: "
+            "expected steps >= 10, repeats >= 1, n_batched >= 1"
+        )
+    q0 = pose_for_tip(FREE_TIP, FREE_PITCH)
+    pose = np.stack([q0, q0])
+
+    single = BilateralSim(n_envs=1)
+    model, data = single.model, single.datas[0]
+
+    def raw() -> float:
+        single.reset(pose)
+        data.ctrl[single.index.actuator.ravel()] = single.controller.tau_ref[0].ravel()
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+        return steps
+
+    def controlled() -> float:
+        single.reset(pose)
+        for _ in range(steps):
+            single.step()
+        return steps
+
+    batched = BilateralSim(n_envs=n_batched)
+
+    def batch() -> float:
+        batched.reset(pose)
+        for _ in range(steps // 4):
+            batched.step()
+        return n_batched * (steps // 4)
+
+    duration = steps * single.config.dt
+
+    def teleop_run() -> float:
+        free_motion(duration=duration)
+        return duration
+
+    raw_rate = _median_rate(raw, repeats)
+    ctrl_rate = _median_rate(controlled, repeats)
+    return {
+        "sim_steps_per_s_raw": raw_rate,
+        "sim_steps_per_s_controlled": ctrl_rate,
+        "controller_overhead_ratio": ctrl_rate / raw_rate,
+        "real_time_factor": _median_rate(teleop_run, repeats),
+        "batched_env_steps_per_s": _median_rate(batch, repeats),
+        "batched_n_envs": n_batched,
+        "steps_per_run": steps,
+        "repeats": repeats,
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "bimode_edu": __version__,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+    }

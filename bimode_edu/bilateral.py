@@ -1,0 +1,314 @@
+"""Four-channel bilateral control of a leader/follower pair at 1 kHz (acceleration-based form).
+
+Control goals (the paper's Eq. 1-2): theta_l - theta_f = 0 (position) and tau_l + tau_f = 0
+(force), with tau the reaction torque each arm exerts on its surroundings (see ``observers``).
+Per joint, with nominal inertia Jn:
+
+    tau_ref_l = Jn/2 [Kp (th_f - th_l) + Kd (dth_f - dth_l)] - Kf/2 (tau_l + tau_f) + tau_dis_l
+    tau_ref_f = Jn/2 [Kp (th_l - th_f) + Kd (dth_l - dth_f)] - Kf/2 (tau_l + tau_f) + tau_dis_f
+
+The DOB term makes each joint behave like the inertia Jn; the first bracket then closes the
+differential (position) mode and the Kf term the common (force) mode. The controller sees only
+what a real system has: encoder angles and its own torque commands. Every array is shaped
+(n_envs, 2, 5): environment, arm (0 leader, 1 follower), joint.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .gravity import GravityModel
+from .observers import PseudoDerivative, TorqueObserver
+from .robot import ENCODER_RESOLUTION, JOINT_NAMES, N_JOINTS, SPEED_LIMIT, TORQUE_LIMIT
+
+PerJoint = float | Mapping[str, float]
+"""A gain given once for all joints, or per joint by name ({"joint1": ..., "joint5": ...})."""
+
+
+def _per_joint_fields() -> tuple[str, ...]:
+    return ("kp", "kd", "kf", "dob_cutoff", "rfob_cutoff", "velocity_cutoff", "nominal_inertia")
+
+
+@dataclass(frozen=True)
+class BilateralConfig:
+    """Gains, cutoffs and limits of the four-channel controller; validated on construction.
+
+    Per-joint fields accept one number for all five joints or a mapping from joint name to value;
+    joints missing from a mapping keep the field's default.
+    """
+
+    kp: PerJoint = 400.0
+    """Position gain Kp (1/s^2) of the differential mode; sqrt(Kp) is its bandwidth (rad/s)."""
+    kd: PerJoint = 40.0
+    """Velocity gain Kd (1/s) of the differential mode; Kd = 2 sqrt(Kp) is critical damping."""
+    kf: PerJoint = 1.0
+    """Force gain Kf (dimensionless) of the common mode: tau_l + tau_f is driven to zero."""
+    dob_cutoff: PerJoint = 60.0
+    """Disturbance observer cutoff g_dis (rad/s)."""
+    rfob_cutoff: PerJoint = 60.0
+    """Reaction force observer cutoff g_reac (rad/s)."""
+    velocity_cutoff: PerJoint = 60.0
+    """Pseudo-derivative cutoff g_v (rad/s) of the velocity estimate."""
+    nominal_inertia: PerJoint | None = None
+    """Nominal inertia Jn (kg m^2); None: the mass-matrix diagonal of each arm at the home pose."""
+    torque_limit: float = TORQUE_LIMIT
+    """Saturation of every command (Nm): the XM430-W350 stall torque."""
+    dt: float = 0.001
+    """Control period T (s); the loop runs at 1/T Hz."""
+    encoder_resolution: float = ENCODER_RESOLUTION
+    """Angle quantum of the encoders (rad per count); 0 for ideal encoders."""
+    max_joint_speed: float = SPEED_LIMIT
+    """Any joint faster than this (rad/s) means the simulation left the physical range."""
+    _nyquist: float = field(init=False, repr=False, compare=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        for name, lo, hi, allow_zero in (
+            ("dt", 1e-5, 0.01, False),
+            ("torque_limit", 0.0, math.inf, False),
+            ("encoder_resolution", 0.0, 0.1, True),
+            ("max_joint_speed", 0.0, math.inf, False),
+        ):
+            _check_range(name, getattr(self, name), lo, hi, allow_zero)
+        object.__setattr__(self, "_nyquist", math.pi / self.dt)
+        for name in _per_joint_fields():
+            value = getattr(self, name)
+            if value is None and name == "nominal_inertia":
+                continue
+            if isinstance(value, Mapping):
+                unknown = sorted(set(value) - set(JOINT_NAMES))
+                if unknown:
+                    raise ValueError(
+                        f"BilateralConfig.{name}: unknown joint name(s) {unknown}; "
+                        f"expected names from {list(JOINT_NAMES)}"
+                    )
+                items = value.items()
+            else:
+                items = [("all joints", value)]
+            for joint, v in items:
+                label = f"{name}[{joint!r}]" if joint != "all joints" else name
+                if name.endswith("cutoff"):
+                    _check_range(label, v, 0.0, self._nyquist, False, nyquist=True, dt=self.dt)
+                elif name == "nominal_inertia":
+                    _check_range(label, v, 0.0, 10.0, False)
+                else:
+                    _check_range(label, v, 0.0, math.inf, name == "kf")
+
+    def per_joint(self, name: str) -> np.ndarray:
+        """A per-joint field as an array (5,), defaults filled in for joints a mapping leaves out."""
+        if name not in _per_joint_fields():
+            raise KeyError(f"{name!r} is not a per-joint field; choose from {_per_joint_fields()}")
+        value = getattr(self, name)
+        if value is None:
+            raise ValueError(f"BilateralConfig.{name} is None: it is derived from the model")
+        if isinstance(value, Mapping):
+            default = {f.name: f.default for f in fields(self)}[name]
+            base = np.full(N_JOINTS, np.nan if default is None else float(default))
+            for joint, v in value.items():
+                base[JOINT_NAMES.index(joint)] = float(v)
+            if np.isnan(base).any():
+                missing = [j for j, b in zip(JOINT_NAMES, base, strict=True) if np.isnan(b)]
+                raise ValueError(f"BilateralConfig.{name}: no value for joints {missing}")
+            return base
+        return np.full(N_JOINTS, float(value))
+
+
+def _check_range(
+    name: str,
+    value: object,
+    lo: float,
+    hi: float,
+    allow_zero: bool,
+    nyquist: bool = False,
+    dt: float = 0.0,
+) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"BilateralConfig.{name} = {value!r}: expected a number")
+    v = float(value)
+    ok = math.isfinite(v) and (v >= lo if allow_zero else v > lo) and v < hi
+    if not ok:
+        lower = f"{'>=' if allow_zero else '>'} {lo:g}"
+        if nyquist:
+            raise ValueError(
+                f"BilateralConfig.{name} = {v:g} rad/s: expected {lower} and below the Nyquist "
+                f"limit pi/dt = {hi:.1f} rad/s of the {1 / dt:g} Hz loop"
+            )
+        raise ValueError(f"BilateralConfig.{name} = {v:g}: expected {lower} and < {hi:g}")
+
+
+#: Layout of the controller's state vector x (per environment) and output vector y, in columns.
+#: x = [lp(theta) 10 | observer lp 20 | tau_ref 10 | theta 10 | G(theta) 10]
+#: y = [lp(theta)' 10 | observer lp' 20 | tau_raw 10 | velocity 10 | [DOB, RFOB] 20]
+_X_SEGMENTS = {"lp_v": (0, 10), "lp_obs": (10, 30), "tau": (30, 40), "theta": (40, 50), "g": (50, 60)}
+_Y_SEGMENTS = {"next": (0, 40), "velocity": (40, 50), "estimate": (50, 70)}
+_NX, _NY = 60, 70
+
+
+class BilateralController:
+    """The 1 kHz four-channel law with its observers, for ``n_envs`` leader/follower pairs at once.
+
+    ``nominal_inertia`` and ``damping`` are (2, 5) arrays (kg m^2, Nm s/rad): the robot model
+    the observers use. ``gravity`` is the identified gravity model of both arms.
+
+    The DOB and the RFOB are the same filter on two inputs, so they run as one
+    :class:`TorqueObserver` over an array (n_envs, 2, 2, 5) whose axis 1 is [DOB, RFOB].
+
+    Everything but gravity and saturation is linear, so a tick is also one matrix product
+    ``y = x @ M`` on a state vector ``x`` (see ``_X_SEGMENTS``). ``M`` is not written by hand:
+    :meth:`_compile` obtains it by running the readable :meth:`_linear_tick` on the unit vectors.
+    ``compiled=False`` runs :meth:`_linear_tick` itself every tick (the reference; same numbers).
+    """
+
+    def __init__(
+        self,
+        config: BilateralConfig,
+        gravity: GravityModel,
+        nominal_inertia: np.ndarray,
+        damping: np.ndarray,
+        n_envs: int = 1,
+        compiled: bool = True,
+    ) -> None:
+        if n_envs < 1:
+            raise ValueError(f"n_envs = {n_envs}: expected at least 1")
+        self.config = config
+        self.gravity = gravity
+        shape = (n_envs, 2, N_JOINTS)
+        self.shape = shape
+        jn = np.broadcast_to(np.asarray(nominal_inertia, dtype=float), (2, N_JOINTS)).copy()
+        self.nominal_inertia = jn
+        self.damping = np.broadcast_to(np.asarray(damping, dtype=float), (2, N_JOINTS)).copy()
+        # State and outputs live in two flat buffers; every named array below is a view of them.
+        self._x = np.zeros((n_envs, _NX))
+        self._y = np.zeros((n_envs, _NY))
+        x, y = self._segments(self._x, _X_SEGMENTS), self._segments(self._y, _Y_SEGMENTS)
+        obs_shape = (n_envs, 2, 2, N_JOINTS)
+        self.velocity_filter = PseudoDerivative(
+            config.per_joint("velocity_cutoff"), config.dt, shape,
+            state=x["lp_v"].reshape(shape), out=y["velocity"].reshape(shape),
+        )  # fmt: skip
+        cutoffs = np.stack([config.per_joint("dob_cutoff"), config.per_joint("rfob_cutoff")])
+        self.observer = TorqueObserver(
+            cutoffs[:, None, :], jn[None], config.dt, obs_shape,
+            state=x["lp_obs"].reshape(obs_shape), out=y["estimate"].reshape(obs_shape),
+        )  # fmt: skip
+        self.theta = x["theta"].reshape(shape)  # the encoder angles of this tick (rad)
+        self.tau_ref = x["tau"].reshape(shape)  # last command, saturated (Nm): what motors apply
+        self._g_in = x["g"].reshape(shape)  # G(theta) (Nm)
+        self._gravity = gravity.evaluator(n_envs)
+        self._kp = jn * config.per_joint("kp") / 2  # Jn Kp / 2 (Nm/rad)
+        self._kd = jn * config.per_joint("kd") / 2  # Jn Kd / 2 (Nm s/rad)
+        self._kf = config.per_joint("kf") / 2
+        self._limit = config.torque_limit
+        # Scratch of the reference tick: observer input [DOB: tau_ref, RFOB: tau_ref - G - D v].
+        self._obs_in = np.zeros(obs_shape)
+        self._momentum = np.zeros(obs_shape)  # Jn g v (Nm)
+        self._friction = np.zeros(shape)
+        self._e = np.zeros(shape)
+        self._ev = np.zeros(shape)
+        self._force = np.zeros((n_envs, 1, N_JOINTS))
+        # Views fixed once: "the other arm" is the arm axis reversed.
+        v = self.velocity_filter.velocity
+        self._views = (self.theta[:, ::-1], v[:, ::-1], v[:, None])
+        est = self.observer.estimate
+        self._dob, self._reac = est[:, 0], est[:, 1]
+        self._reac_l, self._reac_f = est[:, 1, 0:1], est[:, 1, 1:2]
+        self._next_in, self._next_out = x["next"], y["next"]
+        self._matrix = self._compile() if compiled else None
+
+    @staticmethod
+    def _segments(buffer: np.ndarray, layout: dict[str, tuple[int, int]]) -> dict[str, np.ndarray]:
+        views = {name: buffer[:, a:b] for name, (a, b) in layout.items()}
+        views["next"] = buffer[:, : _Y_SEGMENTS["next"][1]]
+        return views
+
+    def _compile(self) -> np.ndarray:
+        """The tick matrix M (60, 70): run the reference tick once per unit state vector."""
+        probe = BilateralController(
+            self.config, self.gravity, self.nominal_inertia, self.damping, n_envs=_NX,
+            compiled=False,
+        )  # fmt: skip
+        probe._x[...] = np.eye(_NX)
+        probe._linear_tick(probe._g_in)
+        matrix = np.empty((_NX, _NY))
+        matrix[:, :40] = probe._x[:, :40]  # the reference updates its state in place
+        matrix[:, 40:] = probe._y[:, 40:]
+        return matrix
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Observer velocity (rad/s), (n_envs, 2, 5)."""
+        return self.velocity_filter.velocity
+
+    @property
+    def tau_dis(self) -> np.ndarray:
+        """DOB estimate (Nm), (n_envs, 2, 5)."""
+        return self._dob
+
+    @property
+    def tau_reac(self) -> np.ndarray:
+        """RFOB reaction torque (Nm), (n_envs, 2, 5): what each arm exerts on its surroundings."""
+        return self._reac
+
+    def reset(self, theta: np.ndarray) -> None:
+        """Start at rest at encoder angles ``theta`` (n_envs, 2, 5), holding against gravity."""
+        self._x[...] = 0.0
+        self._y[...] = 0.0
+        self.theta[...] = theta
+        g = self._gravity(self.theta)
+        self.velocity_filter.reset(self.theta)
+        steady = np.zeros_like(self._obs_in)
+        steady[:, 0] = g  # at rest the disturbance is gravity, which the command holds
+        self.observer.reset(steady)
+        self.tau_ref[...] = g
+
+    def step(self, theta: np.ndarray) -> np.ndarray:
+        """One 1 kHz tick: encoder angles (n_envs, 2, 5) in, saturated torque command out (Nm).
+
+        The observers first absorb the command applied during the last period, then the law
+        computes the next one. The returned array is reused on the next tick.
+        """
+        np.copyto(self.theta, theta)
+        np.copyto(self._g_in, self._gravity(self.theta))
+        if self._matrix is None:
+            self._linear_tick(self._g_in)
+        else:
+            np.dot(self._x, self._matrix, out=self._y)
+            np.copyto(self._next_in, self._next_out)
+        tau = self.tau_ref
+        np.minimum(tau, self._limit, out=tau)
+        np.maximum(tau, -self._limit, out=tau)
+        return tau
+
+    def _linear_tick(self, gravity_torque: np.ndarray) -> None:
+        """The reference tick, without saturation: observers, then the four-channel law.
+
+        Reads ``theta``, the filter states and ``tau_ref`` (the last command) and overwrites
+        them; ``gravity_torque`` is G(theta) (Nm). Linear in all of these, which is what lets
+        :meth:`_compile` turn it into one matrix.
+        """
+        theta_other, v_other, v_obs = self._views
+        v = self.velocity_filter.update(self.theta)
+        tau = self.tau_ref
+        # Observer inputs: the DOB sees the command; the RFOB the command minus the robot model.
+        u_dob, u_rfob = self._obs_in[:, 0], self._obs_in[:, 1]
+        np.copyto(u_dob, tau)
+        np.subtract(tau, gravity_torque, out=u_rfob)
+        np.multiply(v, self.damping, out=self._friction)
+        u_rfob -= self._friction
+        np.multiply(v_obs, self.observer.jn_g, out=self._momentum)
+        self.observer.update(self._obs_in, self._momentum)
+        # Differential mode: each arm is pulled toward the other.
+        np.subtract(theta_other, self.theta, out=self._e)
+        np.subtract(v_other, v, out=self._ev)
+        self._e *= self._kp
+        self._ev *= self._kd
+        np.add(self._e, self._ev, out=tau)
+        # Common mode: drive tau_l + tau_f to zero.
+        np.add(self._reac_l, self._reac_f, out=self._force)
+        self._force *= self._kf
+        tau -= self._force
+        # The DOB cancels gravity, friction and everything else that is not Jn * acceleration.
+        tau += self._dob

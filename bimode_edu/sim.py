@@ -1,0 +1,302 @@
+"""Stepping leader/follower pairs in MuJoCo under the bilateral controller, and recording them.
+
+``BilateralSim`` holds ``n_envs`` independent copies of one scene (one ``MjData`` each) and one
+batched controller: per 1 kHz tick it reads every encoder, makes one controller call for all
+environments, applies the commands (and the operator's hand torque on the leader) and steps the
+physics. What it records is what a real system records (encoder angle, observer velocity, RFOB
+torque), plus ground truth kept apart for checking (true angle, contact torque, hand torque).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from tqdm.auto import tqdm
+
+from .bilateral import BilateralConfig, BilateralController
+from .gravity import GravityModel
+from .robot import ARMS, HOME, JOINT_NAMES, N_JOINTS, ArmIndex, load_model, set_arm_pose
+
+
+class SimulationDiverged(RuntimeError):
+    """The simulation left the physical range (NaN, or a joint faster than the motor can turn)."""
+
+
+#: A hand acts on the leaders: (sim, tick) -> torque on the five leader joints (n_envs, 5) in Nm.
+Hand = Callable[["BilateralSim", int], np.ndarray]
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """A contiguous index array as a slice (cheaper to gather and scatter on the 1 kHz path)."""
+    idx = np.asarray(idx).ravel()
+    if np.all(np.diff(idx) == 1):
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+def home_inertia(model: mujoco.MjModel, index: ArmIndex) -> np.ndarray:
+    """Mass-matrix diagonal (kg m^2) of both arms at the home pose, (2, 5): the default Jn."""
+    data = mujoco.MjData(model)
+    set_arm_pose(model, data, index, np.stack([HOME, HOME]))
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    return np.diag(full)[index.dof]
+
+
+@dataclass
+class Recording:
+    """What one run recorded; arrays are (T, n_envs, 2, 5) unless noted (arm 0 leader, 1 follower).
+
+    ``theta``, ``velocity``, ``tau`` are the real-system channels (encoder angle rad, observer
+    velocity rad/s, RFOB reaction torque Nm); the rest is ground truth for checking and plotting.
+    """
+
+    time: np.ndarray  # (T,) s, time at which each sample was read
+    theta: np.ndarray  # encoder angle (rad)
+    velocity: np.ndarray  # pseudo-derivative velocity (rad/s)
+    tau: np.ndarray  # RFOB reaction torque (Nm)
+    tau_ref: np.ndarray  # saturated torque command (Nm)
+    theta_true: np.ndarray  # simulator joint angle (rad)
+    hand: np.ndarray  # (T, n_envs, 5) operator torque on the leader (Nm)
+    contact: np.ndarray | None  # (T, n_envs, 5) follower contact reaction J^T F (Nm), if asked
+    frames: np.ndarray  # (F, n_envs, nq) qpos snapshots for animation
+    frame_time: np.ndarray  # (F,) s
+    config: BilateralConfig = field(repr=False, default_factory=BilateralConfig)
+
+    def window(self, start: float, stop: float = np.inf) -> np.ndarray:
+        """Boolean mask (T,) of samples with start <= time < stop (s)."""
+        return (self.time >= start) & (self.time < stop)
+
+
+class BilateralSim:
+    """``n_envs`` leader/follower pairs of one scene under one batched four-channel controller."""
+
+    def __init__(
+        self,
+        n_envs: int = 1,
+        config: BilateralConfig | None = None,
+        scene: str = "bilateral_scene.xml",
+        q0: np.ndarray | None = None,
+    ) -> None:
+        if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs = {n_envs!r}: expected a positive integer")
+        self.config = config or BilateralConfig()
+        self.model = load_model(scene)
+        self.model.opt.timestep = self.config.dt  # physics and control share the 1 kHz clock
+        self.index = ArmIndex.of(self.model)
+        self.n_envs = int(n_envs)
+        self.datas = [mujoco.MjData(self.model) for _ in range(self.n_envs)]
+        self.gravity = GravityModel.identify(self.model, self.index)
+        if self.config.nominal_inertia is None:
+            jn = home_inertia(self.model, self.index)
+        else:
+            jn = np.broadcast_to(self.config.per_joint("nominal_inertia"), (2, N_JOINTS))
+        damping = self.model.dof_damping[self.index.dof]
+        self.controller = BilateralController(self.config, self.gravity, jn, damping, self.n_envs)
+        self.geom_owner = geom_arm(self.model)
+        shape = (self.n_envs, 2, N_JOINTS)
+        self.theta_true = np.zeros(shape)  # simulator angles (rad), refreshed every tick
+        self.qvel_true = np.zeros(shape)  # simulator velocities (rad/s), refreshed every tick
+        self.theta = np.zeros(shape)  # encoder reading (rad)
+        self.hand_torque = np.zeros((self.n_envs, N_JOINTS))
+        self._speed = np.zeros(shape)
+        # Per-environment views into MuJoCo's buffers, made once (they stay valid for the MjData).
+        qpos_idx, dof_idx = self.index.qpos.ravel(), self.index.dof.ravel()
+        act = _as_slice(self.index.actuator)
+        leader = _as_slice(self.index.dof[0])
+        flat_true = self.theta_true.reshape(self.n_envs, -1)
+        flat_vel = self.qvel_true.reshape(self.n_envs, -1)
+        tau_flat = self.controller.tau_ref.reshape(self.n_envs, -1)
+        self._io = [
+            (d, d.ctrl[act], tau_flat[e], d.qfrc_applied[leader], self.hand_torque[e],
+             d.qpos, flat_true[e], d.qvel, flat_vel[e])
+            for e, d in enumerate(self.datas)
+        ]  # fmt: skip
+        self._qpos_idx, self._dof_idx = qpos_idx, dof_idx
+        self._speed_sq_limit = self.config.max_joint_speed**2
+        self._velocity_flat = self.controller.velocity.reshape(-1)
+        self.tick = 0
+        self.reset(q0)
+
+    # ----------------------------------------------------------------------------------- state
+    @property
+    def time(self) -> float:
+        """Simulated time (s) of the current tick."""
+        return self.tick * self.config.dt
+
+    def reset(self, q0: np.ndarray | None = None) -> None:
+        """Both arms of every environment at rest at ``q0``: (5,), (2, 5) or (n_envs, 2, 5) rad."""
+        q = np.zeros((self.n_envs, 2, N_JOINTS)) if q0 is None else np.asarray(q0, dtype=float)
+        try:
+            q = np.broadcast_to(q, (self.n_envs, 2, N_JOINTS))
+        except ValueError:
+            raise ValueError(
+                f"q0 has shape {np.shape(q0)}: expected (5,), (2, 5) or ({self.n_envs}, 2, 5)"
+            ) from None
+        if not np.isfinite(q).all():
+            raise ValueError("q0 contains NaN or inf")
+        for data, qe in zip(self.datas, q, strict=True):
+            set_arm_pose(self.model, data, self.index, qe)
+        self.tick = 0
+        self._read_sensors()
+        self.controller.reset(self.theta)
+        self.hand_torque[...] = 0.0
+        self._hand_applied = False
+
+    def _read_sensors(self) -> None:
+        """Refresh true state and the encoder reading (quantised to the encoder resolution)."""
+        qi, di = self._qpos_idx, self._dof_idx
+        for _, _, _, _, _, qpos, q_out, qvel, v_out in self._io:
+            np.take(qpos, qi, out=q_out)
+            np.take(qvel, di, out=v_out)
+        self._quantise()
+
+    def _quantise(self) -> None:
+        res = self.config.encoder_resolution
+        if res > 0:
+            np.divide(self.theta_true, res, out=self.theta)
+            np.rint(self.theta, out=self.theta)
+            self.theta *= res
+        else:
+            np.copyto(self.theta, self.theta_true)
+
+    # ------------------------------------------------------------------------------------ step
+    def step(self, hand_torque: np.ndarray | None = None) -> np.ndarray:
+        """Advance one tick (1 ms): control, apply ``hand_torque`` (n_envs, 5) Nm to the leaders.
+
+        Returns the torque command applied (n_envs, 2, 5). Raises :class:`SimulationDiverged`
+        naming the tick and the joint when a speed leaves the physical range or turns NaN.
+        """
+        tau = self.controller.step(self.theta)
+        self._check(self.controller.velocity)
+        if hand_torque is not None:
+            np.copyto(self.hand_torque, hand_torque)
+        elif self._hand_applied:
+            self.hand_torque[...] = 0.0  # no hand this tick: release the leader once
+        apply_hand = hand_torque is not None or self._hand_applied
+        self._hand_applied = hand_torque is not None
+        model, qi, di, take, copyto = self.model, self._qpos_idx, self._dof_idx, np.take, np.copyto
+        for data, ctrl, tau_e, applied, hand_e, qpos, q_out, qvel, v_out in self._io:
+            copyto(ctrl, tau_e)
+            if apply_hand:
+                copyto(applied, hand_e)
+            mujoco.mj_step(model, data)
+            take(qpos, qi, out=q_out)
+            take(qvel, di, out=v_out)
+        self.tick += 1
+        self._quantise()
+        return tau
+
+    def _check(self, velocity: np.ndarray) -> None:
+        flat = self._velocity_flat
+        if np.dot(flat, flat) <= self._speed_sq_limit:  # fast path: sum of squares bounds each
+            return
+        np.abs(velocity, out=self._speed)
+        top = self._speed.max()
+        if top <= self.config.max_joint_speed:  # False for NaN too
+            return
+        bad = ~(self._speed <= self.config.max_joint_speed)
+        e, a, j = (int(i[0]) for i in np.nonzero(bad))
+        value = self._speed[e, a, j]
+        what = "is not finite" if not np.isfinite(value) else f"reached {value:.2f} rad/s"
+        raise SimulationDiverged(
+            f"simulation diverged at tick {self.tick} (t = {self.time:.3f} s), env {e}, "
+            f"{ARMS[a]}/{JOINT_NAMES[j]}: speed {what}, beyond the physical limit of "
+            f"{self.config.max_joint_speed:.2f} rad/s"
+        )
+
+    # ------------------------------------------------------------------------------------- run
+    def run(
+        self,
+        duration: float,
+        hand: Hand | None = None,
+        contact_truth: bool = False,
+        fps: float = 30.0,
+        progress: bool = False,
+    ) -> Recording:
+        """Run ``duration`` s from the current state and record every tick (see :class:`Recording`).
+
+        ``hand(sim, tick)`` gives the operator's torque on the leaders each tick; ``contact_truth``
+        also records the follower's contact torque from ``mj_contactForce`` (slower).
+        """
+        if not np.isfinite(duration) or duration <= 0:
+            raise ValueError(f"duration = {duration!r} s: expected a positive number of seconds")
+        n_ticks = int(round(duration / self.config.dt))
+        shape = (n_ticks, self.n_envs, 2, N_JOINTS)
+        rec = {k: np.empty(shape) for k in ("theta", "velocity", "tau", "tau_ref", "theta_true")}
+        hand_log = np.zeros((n_ticks, self.n_envs, N_JOINTS))
+        contact = np.zeros((n_ticks, self.n_envs, N_JOINTS)) if contact_truth else None
+        frame_every = max(1, int(round(1.0 / (fps * self.config.dt))))
+        frames, frame_time = [], []
+        ctrl = self.controller
+        time = (self.tick + np.arange(n_ticks)) * self.config.dt
+        for k in tqdm(range(n_ticks), disable=not progress, desc="simulating", unit="tick"):
+            if k % frame_every == 0:
+                frames.append(np.stack([d.qpos.copy() for d in self.datas]))
+                frame_time.append(self.time)
+            torque = hand(self, k) if hand is not None else None
+            if contact is not None:
+                for e, data in enumerate(self.datas):
+                    contact[k, e] = contact_torque(self.model, data, self.index, 1, self.geom_owner)
+            rec["theta"][k] = self.theta
+            rec["theta_true"][k] = self.theta_true
+            self.step(torque)
+            # Observer outputs of tick k (computed from the reading at k) and the command applied.
+            rec["velocity"][k] = ctrl.velocity
+            rec["tau"][k] = ctrl.tau_reac
+            rec["tau_ref"][k] = ctrl.tau_ref
+            hand_log[k] = self.hand_torque
+        return Recording(
+            time=time,
+            hand=hand_log,
+            contact=contact,
+            frames=np.asarray(frames),
+            frame_time=np.asarray(frame_time),
+            config=self.config,
+            **rec,
+        )
+
+
+def geom_arm(model: mujoco.MjModel) -> np.ndarray:
+    """Which arm each geom belongs to: 0 leader, 1 follower, -1 the environment; shape (ngeom,)."""
+    out = np.full(model.ngeom, -1)
+    for g in range(model.ngeom):
+        name = model.body(model.geom_bodyid[g]).name
+        for a, arm in enumerate(ARMS):
+            if name.startswith(f"{arm}/"):
+                out[g] = a
+    return out
+
+
+def contact_torque(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    index: ArmIndex,
+    arm: int = 1,
+    owner: np.ndarray | None = None,
+) -> np.ndarray:
+    """Ground-truth reaction torque (Nm, (5,)) of one arm's contacts with the environment: J^T F.
+
+    F is the force the arm exerts on the environment at each contact point (from
+    ``mj_contactForce``), J the translational Jacobian of the arm's touching body there: the
+    quantity the RFOB estimates. Never used by the controller.
+    """
+    owner = geom_arm(model) if owner is None else owner  # pass it in on hot paths
+    total = np.zeros(model.nv)
+    f6 = np.zeros(6)
+    jacp = np.zeros((3, model.nv))
+    for i in range(data.ncon):
+        c = data.contact[i]
+        g1, g2 = c.geom
+        if (owner[g1] == arm) == (owner[g2] == arm):
+            continue  # not between this arm and something else
+        mujoco.mj_contactForce(model, data, i, f6)
+        force_on_g2 = c.frame.reshape(3, 3).T @ f6[:3]  # world frame, geom1 pushes geom2
+        arm_geom, force_by_arm = (g1, force_on_g2) if owner[g1] == arm else (g2, -force_on_g2)
+        mujoco.mj_jac(model, data, jacp, None, c.pos, model.geom_bodyid[arm_geom])
+        total += jacp.T @ force_by_arm
+    return total[index.dof[arm]]
+
