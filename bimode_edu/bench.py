@@ -63,7 +63,7 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
             batched.step()
         return n_batched * (steps // 4)
 
-    duration = steps * single.config.dt
+    duration = max(steps * single.config.dt, 1.0)  # the experiment needs its first second
 
     def teleop_run() -> float:
         free_motion(duration=duration)

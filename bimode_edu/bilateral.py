@@ -95,10 +95,10 @@ class BilateralConfig:
                 elif name == "nominal_inertia":
                     _check_range(label, v, 0.0, 10.0, False)
                 else:
-                    _check_range(label, v, 0.0, math.inf, name == "kf")
+                    _check_range(label, v, 0.0, math.inf, True)
 
     def per_joint(self, name: str) -> np.ndarray:
-        """A per-joint field as an array (5,), defaults filled in for joints a mapping leaves out."""
+        """A per-joint field as an array (5,); joints a mapping leaves out get the default."""
         if name not in _per_joint_fields():
             raise KeyError(f"{name!r} is not a per-joint field; choose from {_per_joint_fields()}")
         value = getattr(self, name)
@@ -142,7 +142,13 @@ def _check_range(
 #: Layout of the controller's state vector x (per environment) and output vector y, in columns.
 #: x = [lp(theta) 10 | observer lp 20 | tau_ref 10 | theta 10 | G(theta) 10]
 #: y = [lp(theta)' 10 | observer lp' 20 | tau_raw 10 | velocity 10 | [DOB, RFOB] 20]
-_X_SEGMENTS = {"lp_v": (0, 10), "lp_obs": (10, 30), "tau": (30, 40), "theta": (40, 50), "g": (50, 60)}
+_X_SEGMENTS = {
+    "lp_v": (0, 10),
+    "lp_obs": (10, 30),
+    "tau": (30, 40),
+    "theta": (40, 50),
+    "g": (50, 60),
+}
 _Y_SEGMENTS = {"next": (0, 40), "velocity": (40, 50), "estimate": (50, 70)}
 _NX, _NY = 60, 70
 

@@ -32,11 +32,13 @@ class GravityModel:
         n_pitch = len(PITCH_JOINTS)
         # (5, 2P): maps joint angles to [phi_1..phi_P, phi_1..phi_P]; the -pi/2 turns cos into sin.
         cum = np.zeros((N_JOINTS, n_pitch))
-        for col, j in enumerate(PITCH_JOINTS):
+        for col in range(n_pitch):
             cum[list(PITCH_JOINTS[: col + 1]), col] = 1.0
         self._angle_map = np.concatenate([cum, cum], axis=1)
         self._phase = np.concatenate([np.zeros(n_pitch), np.full(n_pitch, -np.pi / 2)])
-        self.weights = np.asarray(weights, dtype=float)  # (2, 2P, 5): per arm, basis -> joint torque
+        self.weights = np.asarray(
+            weights, dtype=float
+        )  # (2, 2P, 5): per arm, basis -> joint torque
 
     @classmethod
     def identify(
@@ -75,7 +77,7 @@ class GravityModel:
         return (self.basis(q)[..., None, :] @ self.weights)[..., 0, :]
 
     def evaluator(self, n_envs: int) -> GravityEvaluator:
-        """A preallocated evaluator for the 1 kHz loop (two small matrix products, no allocation)."""
+        """A preallocated evaluator for the 1 kHz loop (two small matrix products)."""
         return GravityEvaluator(self, n_envs)
 
 
@@ -88,7 +90,10 @@ class GravityEvaluator:
         self._angles = np.zeros((2 * N_JOINTS, 2 * n_basis))
         self._weights = np.zeros((2 * n_basis, 2 * N_JOINTS))
         for a in range(2):
-            rows, cols = slice(a * N_JOINTS, (a + 1) * N_JOINTS), slice(a * n_basis, (a + 1) * n_basis)
+            rows, cols = (
+                slice(a * N_JOINTS, (a + 1) * N_JOINTS),
+                slice(a * n_basis, (a + 1) * n_basis),
+            )
             self._angles[rows, cols] = model._angle_map
             self._weights[cols, rows] = model.weights[a]
         self._phase = np.tile(model._phase, 2)

@@ -8,9 +8,7 @@ import numpy as np
 from .robot import N_JOINTS, ArmIndex, joint_limits, set_arm_pose
 
 
-def tip_position(
-    model: mujoco.MjModel, index: ArmIndex, q: np.ndarray, arm: int = 1
-) -> np.ndarray:
+def tip_position(model: mujoco.MjModel, index: ArmIndex, q: np.ndarray, arm: int = 1) -> np.ndarray:
     """World position (m) of an arm's end-effector site at joint angles ``q`` (2, 5) rad."""
     data = mujoco.MjData(model)
     set_arm_pose(model, data, index, q)

@@ -30,7 +30,7 @@ HOME = np.zeros(N_JOINTS)
 
 
 def asset_dir() -> Path:
-    """The folder holding the MJCF files: inside the installed package, or ``assets/`` of a checkout."""
+    """The MJCF folder: inside the installed package, or ``assets/`` of a source checkout."""
     here = Path(__file__).resolve().parent
     for candidate in (here / "assets", here.parent / "assets"):
         if (candidate / "omx_arm.xml").is_file():
@@ -56,13 +56,13 @@ def _compiled(name: str) -> mujoco.MjModel:
 
 
 def load_model(name: str = "bilateral_scene.xml") -> mujoco.MjModel:
-    """Compile a scene once and hand out copies (an ``MjModel`` is mutable, so callers get their own)."""
+    """Compile a scene once; hand out copies (an ``MjModel`` is mutable: each caller owns one)."""
     return _compiled(name).__copy__()
 
 
 @dataclass(frozen=True)
 class ArmIndex:
-    """Where the leader's and follower's five joints live in a scene's arrays, each shaped (2, 5)."""
+    """Where both arms' five joints live in a scene's arrays, each index array shaped (2, 5)."""
 
     qpos: np.ndarray  # (2, 5) indices into data.qpos
     dof: np.ndarray  # (2, 5) indices into data.qvel / qfrc_*
@@ -97,7 +97,9 @@ def joint_limits(model: mujoco.MjModel, index: ArmIndex) -> np.ndarray:
     return model.jnt_range[jids]
 
 
-def set_arm_pose(model: mujoco.MjModel, data: mujoco.MjData, index: ArmIndex, q: np.ndarray) -> None:
+def set_arm_pose(
+    model: mujoco.MjModel, data: mujoco.MjData, index: ArmIndex, q: np.ndarray
+) -> None:
     """Place both arms at joint angles ``q`` (2, 5) rad, at rest, fingers consistent with Joint5."""
     q = np.asarray(q, dtype=float).reshape(2, N_JOINTS)
     mujoco.mj_resetData(model, data)

@@ -117,7 +117,9 @@ class BilateralSim:
         ]  # fmt: skip
         self._qpos_idx, self._dof_idx = qpos_idx, dof_idx
         self._speed_sq_limit = self.config.max_joint_speed**2
-        self._velocity_flat = self.controller.velocity.reshape(-1)
+        velocity = self.controller.velocity
+        # A flat *view* of the observer velocity exists only when it is contiguous (one env).
+        self._velocity_flat = velocity.reshape(-1) if velocity.flags.c_contiguous else None
         self.tick = 0
         self.reset(q0)
 
@@ -192,20 +194,29 @@ class BilateralSim:
 
     def _check(self, velocity: np.ndarray) -> None:
         flat = self._velocity_flat
-        if np.dot(flat, flat) <= self._speed_sq_limit:  # fast path: sum of squares bounds each
-            return
+        if flat is not None and np.dot(flat, flat) <= self._speed_sq_limit:
+            return  # fast path: the sum of squares bounds every joint's speed (False for NaN)
         np.abs(velocity, out=self._speed)
         top = self._speed.max()
         if top <= self.config.max_joint_speed:  # False for NaN too
             return
-        bad = ~(self._speed <= self.config.max_joint_speed)
-        e, a, j = (int(i[0]) for i in np.nonzero(bad))
-        value = self._speed[e, a, j]
-        what = "is not finite" if not np.isfinite(value) else f"reached {value:.2f} rad/s"
+        limit = self.config.max_joint_speed
+        nonfinite = ~np.isfinite(self.theta_true)
+        if nonfinite.any():  # name the joint where it started, not every joint it spread to
+            e, a, j = (int(i[0]) for i in np.nonzero(nonfinite))
+            what = "angle is not finite"
+        else:
+            e, a, j = (int(i[0]) for i in np.nonzero(~(self._speed <= limit)))
+            value = self._speed[e, a, j]
+            what = (
+                "speed is not finite"
+                if not np.isfinite(value)
+                else f"speed reached {value:.2f} rad/s"
+            )
         raise SimulationDiverged(
             f"simulation diverged at tick {self.tick} (t = {self.time:.3f} s), env {e}, "
-            f"{ARMS[a]}/{JOINT_NAMES[j]}: speed {what}, beyond the physical limit of "
-            f"{self.config.max_joint_speed:.2f} rad/s"
+            f"{ARMS[a]}/{JOINT_NAMES[j]}: {what}, beyond the physical range "
+            f"(speed limit {limit:.2f} rad/s)"
         )
 
     # ------------------------------------------------------------------------------------- run
@@ -299,4 +310,3 @@ def contact_torque(
         mujoco.mj_jac(model, data, jacp, None, c.pos, model.geom_bodyid[arm_geom])
         total += jacp.T @ force_by_arm
     return total[index.dof[arm]]
-

@@ -23,7 +23,7 @@ ABOVE_TIP, PRESS_TIP, PRESS_PITCH = (0.25, 0.0, 0.13), (0.25, 0.0, 0.07), 0.8
 
 
 def pose_for_tip(tip: tuple[float, float, float], pitch: float) -> np.ndarray:
-    """Follower joint angles (5,) rad putting the end effector at ``tip`` with tool pitch ``pitch``."""
+    """Joint angles (5,) rad putting the end effector at ``tip`` (m) with tool ``pitch`` (rad)."""
     model = load_model()
     return solve_ik(model, ArmIndex.of(model), np.asarray(tip), np.zeros(N_JOINTS), pitch=pitch)
 
@@ -80,6 +80,16 @@ def rfob_error(rec: Recording, window: tuple[float, float], env: int = 0) -> np.
         return np.where(np.abs(truth) > 1e-6, np.abs(est - truth) / np.abs(truth), np.nan)
 
 
+def check_push(push: float) -> None:
+    """The operator's push must be a force in [0, 20] N (the arm saturates near 10 N)."""
+    if (
+        not isinstance(push, (int, float, np.floating))
+        or not np.isfinite(push)
+        or not 0 <= push <= 20
+    ):
+        raise ValueError(f"push = {push!r} N: expected a number with 0 <= push <= 20")
+
+
 def free_motion(
     duration: float = 4.0,
     speed: float = 1.0,
@@ -89,6 +99,8 @@ def free_motion(
     """The hand swings the leader's Joint1 (peak speed about ``speed`` rad/s) and nods Joint2/3."""
     if not 0 < speed <= 2.0:
         raise ValueError(f"speed = {speed!r} rad/s: expected 0 < speed <= 2")
+    if not duration >= 0.5:
+        raise ValueError(f"duration = {duration!r} s: expected at least 0.5 s")
     q0 = pose_for_tip(FREE_TIP, FREE_PITCH)
     sim = BilateralSim(config=config)
     sim.reset(np.stack([q0, q0]))
@@ -125,8 +137,7 @@ def press(
 
     Approach over 1 s, push from 1.5 s; the steady window is the last second (at least 0.5 s).
     """
-    if not np.isfinite(push) or not 0 <= push <= 20:
-        raise ValueError(f"push = {push!r} N: expected 0 <= push <= 20")
+    check_push(push)
     if duration < 2.0:
         raise ValueError(f"duration = {duration!r} s: expected at least 2 s (approach, settle)")
     above = pose_for_tip(ABOVE_TIP, PRESS_PITCH)
@@ -145,9 +156,7 @@ def press(
         "contact_torque_rms_nm": _rms(rec.contact[mask, 0]).tolist(),
         "force_balance_ratio": force_balance(rec, window).tolist(),
         "rfob_relative_error": rfob_error(rec, window).tolist(),
-        "tracking_rms_rad": _rms(
-            rec.theta_true[mask, 0, 0] - rec.theta_true[mask, 0, 1]
-        ).tolist(),
+        "tracking_rms_rad": _rms(rec.theta_true[mask, 0, 0] - rec.theta_true[mask, 0, 1]).tolist(),
     }
     return TeleopRun("press on the block", rec, window, metrics)
 
@@ -155,6 +164,7 @@ def press(
 __all__ = [
     "JOINT_NAMES",
     "TeleopRun",
+    "cutoff_sweep",
     "force_balance",
     "free_motion",
     "pose_for_tip",
@@ -162,3 +172,26 @@ __all__ = [
     "rfob_error",
     "tracking_rms",
 ]
+
+
+def cutoff_sweep(
+    cutoffs: tuple[float, ...] = (20.0, 40.0, 60.0, 100.0, 150.0),
+    duration: float = 3.0,
+) -> dict[str, list[float]]:
+    """The observer-cutoff trade-off: tracking gets better, torque estimates noisier, as g grows.
+
+    For each cutoff g (rad/s, used for the velocity filter, the DOB and the RFOB alike): the worst
+    joint's free-motion tracking RMS (rad), and the RMS of tau_f - J^T F (Nm) on Joint2/Joint3 in
+    steady contact, which is the encoder's quantisation noise seen through the observers.
+    """
+    tracking, noise = [], []
+    for g in cutoffs:
+        cfg = BilateralConfig(velocity_cutoff=g, dob_cutoff=g, rfob_cutoff=g)
+        tracking.append(
+            float(max(free_motion(duration=duration, config=cfg).metrics["tracking_rms_rad"]))
+        )
+        run = press(duration=max(duration, 2.5), config=cfg)
+        rec, mask = run.recording, run.recording.window(*run.window)
+        err = rec.tau[mask, 0, 1, 1:3] - rec.contact[mask, 0, 1:3]
+        noise.append(float(_rms(err).max()))
+    return {"cutoff_rad_s": list(cutoffs), "tracking_rms_rad": tracking, "rfob_noise_rms_nm": noise}

@@ -11,7 +11,6 @@ import contextlib
 import html
 import io
 import os
-import tempfile
 from pathlib import Path
 
 import meshcat
@@ -20,6 +19,8 @@ import meshcat.geometry as mg
 import meshcat.transformations as mt
 import mujoco
 import numpy as np
+
+from .files import atomic_write
 
 _ROOT = "/bimode"
 #: Geom groups drawn: 0 (environment), 1 (arm collision) and 2 (arm visual); 3 holds sites.
@@ -164,18 +165,7 @@ class MeshcatScene:
 
     def save_html(self, path: str | os.PathLike) -> Path:
         """Write :meth:`static_html` to ``path`` atomically (temporary file, then rename)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        text = self.static_html()
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write(path, self.static_html())
 
     def embed(self, height: int = 420):
         """The static HTML inside an iframe, as an IPython object: works live and in the book."""

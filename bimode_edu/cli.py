@@ -1,0 +1,113 @@
+"""The ``bimode-edu`` command: ``teleop`` (the main job for now) and ``bench``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from . import __version__
+
+
+def _teleop(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .bilateral import BilateralConfig
+    from .files import provenance, save_figure, write_json
+    from .plots import plot_force_balance, plot_tracking
+    from .robot import load_model
+    from .settings import quick_mode
+    from .teleop import check_push, free_motion, press
+    from .viz import recording_scene
+
+    check_push(args.push)
+
+    quick = args.quick or quick_mode()
+    out = Path(args.out)
+    start = time.perf_counter()
+    free = free_motion(duration=2.0 if quick else 4.0, progress=not args.no_progress)
+    contact = press(duration=2.5 if quick else 3.0, push=args.push, progress=not args.no_progress)
+    for run in (free, contact):
+        print(run.summary())
+    figures = {
+        "tracking.png": plot_tracking(free),
+        "force_balance.png": plot_force_balance(contact),
+    }
+    for name, fig in figures.items():
+        save_figure(fig, out / name)
+        plt.close(fig)
+    model = load_model()
+    for name, run in (("teleop_free.html", free), ("teleop_press.html", contact)):
+        scene = recording_scene(run.recording, model)
+        try:
+            scene.save_html(out / name)
+        finally:
+            scene.close()
+    config = {k: v for k, v in asdict(BilateralConfig()).items() if not k.startswith("_")}
+    write_json(
+        out / "metrics.json",
+        {
+            "free_motion": {"window_s": free.window, **free.metrics},
+            "press": {"window_s": contact.window, "push_n": args.push, **contact.metrics},
+            "controller_config": config,
+            "quick": quick,
+            "wall_s": time.perf_counter() - start,
+            **provenance(),
+        },
+    )
+    print(f"wrote {', '.join([*figures, 'teleop_free.html', 'teleop_press.html', 'metrics.json'])} "
+          f"to {out}/")  # fmt: skip
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import run_benchmarks
+
+    result = run_benchmarks(steps=args.steps, repeats=args.repeats)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:32s} {value:,.2f}" if isinstance(value, float) else f"{key:32s} {value}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bimode-edu", description="Bi-MoDe rebuilt in simulation (teaching package)."
+    )
+    parser.add_argument("--version", action="version", version=f"bimode-edu {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    teleop = sub.add_parser(
+        "teleop", help="bilateral teleoperation demo: plots, meshcat HTML and metrics"
+    )
+    teleop.add_argument("--out", default="out/teleop", help="output folder (default out/teleop)")
+    teleop.add_argument("--push", type=float, default=2.0, help="operator's push on the block (N)")
+    teleop.add_argument("--quick", action="store_true", help="shorter runs (as BIMODE_EDU_QUICK=1)")
+    teleop.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    teleop.set_defaults(func=_teleop)
+    bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
+    bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.add_argument("--steps", type=int, default=4000, help="ticks per timed run (default 4000)")
+    bench.add_argument("--repeats", type=int, default=5, help="timed runs per figure (median)")
+    bench.set_defaults(func=_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as err:  # bad input: one clear line, no traceback
+        print(f"bimode-edu {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,81 @@
+"""The command line: bench prints JSON; teleop writes its artefacts; bad input fails."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from bimode_edu import files
+from bimode_edu.cli import main
+
+BENCH_KEYS = {
+    "sim_steps_per_s_raw",
+    "sim_steps_per_s_controlled",
+    "controller_overhead_ratio",
+    "real_time_factor",
+    "batched_env_steps_per_s",
+}
+
+
+def test_bench_json(capsys):
+    assert main(["bench", "--json", "--steps", "40", "--repeats", "1"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert BENCH_KEYS <= set(result)
+    for key in BENCH_KEYS:
+        assert result[key] > 0
+    ratio = result["sim_steps_per_s_controlled"] / result["sim_steps_per_s_raw"]
+    assert result["controller_overhead_ratio"] == pytest.approx(ratio)
+
+
+def test_bench_rejects_bad_sizes(capsys):
+    assert main(["bench", "--steps", "1"]) == 2
+    assert "steps=1" in capsys.readouterr().err
+
+
+def test_teleop_writes_plots_html_and_metrics(tmp_path, capsys):
+    out = tmp_path / "teleop"
+    assert main(["teleop", "--quick", "--no-progress", "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"tracking.png", "force_balance.png", "teleop_free.html", "teleop_press.html",
+            "metrics.json"} <= names  # fmt: skip
+    assert not [n for n in names if n.endswith(".tmp")], "no temporary files are left behind"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert max(metrics["free_motion"]["tracking_rms_rad"]) <= 0.01
+    assert metrics["controller_config"]["kp"] == 400.0
+    html = (out / "teleop_press.html").read_text()
+    assert "<html" in html.lower() and "animation" in html.lower()
+
+
+def test_teleop_rejects_a_bad_push_before_running(tmp_path, capsys):
+    out = tmp_path / "nothing"
+    assert main(["teleop", "--push", "-3", "--out", str(out)]) == 2
+    assert "push = -3.0 N" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path, monkeypatch):
+    target = tmp_path / "metrics.json"
+    files.write_json(target, {"old": 1})
+
+    def broken_replace(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", broken_replace)
+    with pytest.raises(OSError, match="disk full"):
+        files.write_json(target, {"new": 2})
+    assert json.loads(target.read_text()) == {"old": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]
+
+
+def test_quick_mode_parsing(monkeypatch):
+    from bimode_edu.settings import quick_mode
+
+    monkeypatch.setenv("BIMODE_EDU_QUICK", "1")
+    assert quick_mode()
+    monkeypatch.setenv("BIMODE_EDU_QUICK", "0")
+    assert not quick_mode()
+    monkeypatch.setenv("BIMODE_EDU_QUICK", "maybe")
+    with pytest.raises(ValueError, match="BIMODE_EDU_QUICK='maybe'"):
+        quick_mode()
