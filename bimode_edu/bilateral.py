@@ -258,17 +258,22 @@ class BilateralController:
         """RFOB reaction torque (Nm), (n_envs, 2, 5): what each arm exerts on its surroundings."""
         return self._reac
 
-    def reset(self, theta: np.ndarray) -> None:
-        """Start at rest at encoder angles ``theta`` (n_envs, 2, 5), holding against gravity."""
+    def reset(self, theta: np.ndarray, warm: bool = True) -> None:
+        """Start at rest at encoder angles ``theta`` (n_envs, 2, 5).
+
+        ``warm``: the observers start in steady state, holding gravity (no transient). Cold
+        (``False``): they start at zero, as at power-on, and the arms sag until the DOB catches up.
+        """
         self._x[...] = 0.0
         self._y[...] = 0.0
         self.theta[...] = theta
-        g = self._gravity(self.theta)
         self.velocity_filter.reset(self.theta)
         steady = np.zeros_like(self._obs_in)
-        steady[:, 0] = g  # at rest the disturbance is gravity, which the command holds
+        if warm:
+            g = self._gravity(self.theta)
+            steady[:, 0] = g  # at rest the disturbance is gravity, which the command holds
+            self.tau_ref[...] = g
         self.observer.reset(steady)
-        self.tau_ref[...] = g
 
     def step(self, theta: np.ndarray) -> np.ndarray:
         """One 1 kHz tick: encoder angles (n_envs, 2, 5) in, saturated torque command out (Nm).

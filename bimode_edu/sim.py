@@ -129,8 +129,11 @@ class BilateralSim:
         """Simulated time (s) of the current tick."""
         return self.tick * self.config.dt
 
-    def reset(self, q0: np.ndarray | None = None) -> None:
-        """Both arms of every environment at rest at ``q0``: (5,), (2, 5) or (n_envs, 2, 5) rad."""
+    def reset(self, q0: np.ndarray | None = None, warm: bool = True) -> None:
+        """Both arms of every environment at rest at ``q0``: (5,), (2, 5) or (n_envs, 2, 5) rad.
+
+        ``warm=False`` starts the observers cold (see ``BilateralController.reset``).
+        """
         q = np.zeros((self.n_envs, 2, N_JOINTS)) if q0 is None else np.asarray(q0, dtype=float)
         try:
             q = np.broadcast_to(q, (self.n_envs, 2, N_JOINTS))
@@ -144,7 +147,7 @@ class BilateralSim:
             set_arm_pose(self.model, data, self.index, qe)
         self.tick = 0
         self._read_sensors()
-        self.controller.reset(self.theta)
+        self.controller.reset(self.theta, warm=warm)
         self.hand_torque[...] = 0.0
         self._hand_applied = False
 

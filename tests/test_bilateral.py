@@ -9,6 +9,7 @@ import pytest
 from bimode_edu import teleop
 from bimode_edu.bilateral import BilateralConfig
 from bimode_edu.gravity import GravityModel
+from bimode_edu.hand import ImpedanceHand
 from bimode_edu.robot import ArmIndex, load_model, set_arm_pose
 from bimode_edu.sim import BilateralSim, SimulationDiverged, contact_torque
 
@@ -72,26 +73,44 @@ def _poses_in_free_space(n: int, seed: int) -> np.ndarray:
     return q
 
 
+def _settle_and_hold(sim: BilateralSim, q: np.ndarray, duration: float = 1.5):
+    """Cold start at ``q`` (the arms sag until the DOB catches them); the hand holds the leader."""
+    sim.reset(q, warm=False)
+    target = np.repeat(q[None, :, 0], int(duration / sim.config.dt), axis=0)  # (T, n, 5)
+    return sim.run(duration, ImpedanceHand(target))
+
+
 def test_gravity_model_reaction_is_zero_at_rest_ideal_encoders():
     """Held still at several poses, no contact: |tau_hat| <= 0.02 Nm on every joint, every tick."""
     q = _poses_in_free_space(6, seed=1)
     sim = BilateralSim(n_envs=6, config=BilateralConfig(encoder_resolution=0.0))
-    sim.reset(q)
-    rec = sim.run(1.0)
+    rec = _settle_and_hold(sim, q)
     assert all(d.ncon == 0 for d in sim.datas)
-    assert np.abs(rec.tau).max() <= 0.02
-    assert np.abs(rec.theta_true[-1] - q).max() < 1e-3, "the arms should stay where they are"
+    moved = np.abs(rec.theta_true - q).max()
+    assert moved > 1e-3, "a cold start should disturb the arms (else the test proves nothing)"
+    rest = rec.window(1.0)
+    assert np.abs(rec.velocity[rest]).max() < 0.02, "the pair should be at rest"
+    assert np.abs(rec.tau[rest]).max() <= 0.02
+
+
+def test_a_wrong_gravity_model_shows_at_rest():
+    """The same check fails when the RFOB's gravity model is 10 % off: the test has teeth."""
+    q = _poses_in_free_space(6, seed=1)
+    sim = BilateralSim(n_envs=6, config=BilateralConfig(encoder_resolution=0.0))
+    sim.controller._gravity._weights *= 1.1
+    rec = _settle_and_hold(sim, q)
+    assert np.abs(rec.tau[rec.window(1.0)]).max() > 0.02
 
 
 def test_gravity_model_reaction_at_rest_real_encoders():
-    """With 4096-count encoders the reading flickers by one count; its mean stays within 0.02 Nm."""
+    """With 4096-count encoders the reading flickers by a count; its mean stays within 0.02 Nm."""
     q = _poses_in_free_space(6, seed=2)
     sim = BilateralSim(n_envs=6)
-    sim.reset(q)
-    rec = sim.run(1.0)
+    rec = _settle_and_hold(sim, q)
     assert all(d.ncon == 0 for d in sim.datas)
-    assert np.abs(rec.tau.mean(axis=0)).max() <= 0.02
-    assert np.sqrt((rec.tau**2).mean()) <= 0.05, "quantisation noise should stay small"
+    rest = rec.window(1.0)
+    assert np.abs(rec.tau[rest].mean(axis=0)).max() <= 0.02
+    assert np.sqrt((rec.tau[rest] ** 2).mean()) <= 0.05, "quantisation noise should stay small"
 
 
 def test_gravity_regressor_is_exact():
