@@ -14,7 +14,7 @@ import numpy as np
 from .bilateral import BilateralConfig
 from .hand import ImpedanceHand
 from .kinematics import solve_ik
-from .robot import JOINT_NAMES, N_JOINTS, ArmIndex, load_model
+from .robot import N_JOINTS, ArmIndex, load_model
 from .sim import BilateralSim, Recording
 
 #: Tip goals (m, world) and tool pitch (rad) of the two experiments; the block's top is z = 0.08 m.
@@ -162,7 +162,6 @@ def press(
 
 
 __all__ = [
-    "JOINT_NAMES",
     "TeleopRun",
     "cutoff_sweep",
     "force_balance",
