@@ -68,6 +68,8 @@
               <geom type="box" pos="0.04 0 0.008" size="0.03 0.022 0.018" material="omx_dark"/>
               <geom class="omx_visual" type="box" pos="0.076 0 0" size="0.006 0.03 0.012" material="omx_white"/>
               <site name="ee" pos="0.126 0 0" size="0.005" rgba="1 0.3 0 1" group="3"/>
+              <!-- Where a held tool's grip point sits, between the fingers (tools attach here). -->
+              <site name="grip" pos="0.102 0 0" size="0.004" rgba="0.2 0.8 0.2 1" group="3"/>
               <geom name="tip" type="sphere" pos="0.126 0 0" size="0.008" material="omx_tip"/>
 
               <!-- Joint5: the gripper servo's shaft; its small body carries the pinion. -->

@@ -24,8 +24,9 @@ def solve_ik(
     pitch: float | None = None,
     tol: float = 1e-6,
     max_iter: int = 200,
+    site: int | None = None,
 ) -> np.ndarray:
-    """Joint angles (5,) rad that put an arm's end effector at ``target`` (3,) m.
+    """Joint angles (5,) rad that put an arm's end effector (or ``site``) at ``target`` (3,) m.
 
     Damped least squares over Joint1..Joint4 (Joint5, the gripper, is kept). ``pitch`` (rad), if
     given, also fixes the tool's pitch q2 + q3 + q4 (e.g. to hold a cleaner flat on a board).
@@ -37,11 +38,12 @@ def solve_ik(
     q_both[arm] = np.asarray(q_init, dtype=float)
     limits = joint_limits(model, index)[arm]
     dofs = index.dof[arm, :4]
+    site = index.ee_site[arm] if site is None else site
     jacp = np.zeros((3, model.nv))
     for _ in range(max_iter):
         set_arm_pose(model, data, index, q_both)
-        err = target - data.site_xpos[index.ee_site[arm]]
-        mujoco.mj_jacSite(model, data, jacp, None, index.ee_site[arm])
+        err = target - data.site_xpos[site]
+        mujoco.mj_jacSite(model, data, jacp, None, site)
         jac = jacp[:, dofs]
         if pitch is not None:
             err = np.append(err, pitch - q_both[arm, 1:4].sum())

@@ -50,9 +50,33 @@ def asset_path(name: str) -> Path:
     return path
 
 
+#: A scene mounts a tool at a site with ``<text name="mount:TOOL.xml" data="SITE"/>``.
+MOUNT_PREFIX = "mount:"
+
+
+def _mount_tools(spec: mujoco.MjSpec) -> None:
+    """Attach the tool files a scene's ``<custom>`` section names, each at its site.
+
+    MJCF's ``<attach>`` cannot reach inside an arm that is itself attached (e.g. to put the cleaner
+    in the follower's gripper), so the scene declares the mount and MjSpec performs it.
+    """
+    for text in list(spec.texts):
+        if not text.name.startswith(MOUNT_PREFIX):
+            continue
+        tool, site_name = text.name[len(MOUNT_PREFIX) :], text.data.strip()
+        site = spec.site(site_name)
+        if site is None:
+            raise ValueError(f"scene mounts {tool!r} at site {site_name!r}, which it does not have")
+        prefix = site_name.rsplit("/", 1)[0] + "/" if "/" in site_name else ""
+        spec.attach(mujoco.MjSpec.from_file(str(asset_path(tool))), prefix=prefix, site=site)
+        spec.delete(text)
+
+
 @lru_cache(maxsize=8)
 def _compiled(name: str) -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_path(str(asset_path(name)))
+    spec = mujoco.MjSpec.from_file(str(asset_path(name)))
+    _mount_tools(spec)
+    return spec.compile()
 
 
 def load_model(name: str = "bilateral_scene.xml") -> mujoco.MjModel:

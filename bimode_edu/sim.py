@@ -230,11 +230,16 @@ class BilateralSim:
         contact_truth: bool = False,
         fps: float = 30.0,
         progress: bool = False,
+        on_tick: Callable[[BilateralSim, int], None] | None = None,
+        on_frame: Callable[[BilateralSim, int], None] | None = None,
+        desc: str = "simulating",
     ) -> Recording:
         """Run ``duration`` s from the current state and record every tick (see :class:`Recording`).
 
         ``hand(sim, tick)`` gives the operator's torque on the leaders each tick; ``contact_truth``
         also records the follower's contact torque from ``mj_contactForce`` (slower).
+        ``on_tick(sim, tick)`` runs after each step (task probes: ink, contact force) and
+        ``on_frame(sim, frame)`` whenever an animation frame is taken.
         """
         if not np.isfinite(duration) or duration <= 0:
             raise ValueError(f"duration = {duration!r} s: expected a positive number of seconds")
@@ -247,8 +252,12 @@ class BilateralSim:
         frames, frame_time = [], []
         ctrl = self.controller
         time = (self.tick + np.arange(n_ticks)) * self.config.dt
-        for k in tqdm(range(n_ticks), disable=not progress, desc="simulating", unit="tick"):
+        for k in tqdm(
+            range(n_ticks), disable=not progress, desc=desc, unit="tick", mininterval=0.5
+        ):
             if k % frame_every == 0:
+                if on_frame is not None:
+                    on_frame(self, len(frames))
                 frames.append(np.stack([d.qpos.copy() for d in self.datas]))
                 frame_time.append(self.time)
             torque = hand(self, k) if hand is not None else None
@@ -263,6 +272,8 @@ class BilateralSim:
             rec["tau"][k] = ctrl.tau_reac
             rec["tau_ref"][k] = ctrl.tau_ref
             hand_log[k] = self.hand_torque
+            if on_tick is not None:
+                on_tick(self, k)
         return Recording(
             time=time,
             hand=hand_log,

@@ -1,0 +1,145 @@
+"""Stroke detection and the paper's two per-trial features (section "Evaluation Metrics").
+
+One implementation for demonstrations and rollouts alike, working on what a real system records
+(the follower's encoder angle of Joint1 and its RFOB torques), at any sample rate.
+
+* Stroke (cycle) detection: a stroke sweeps Joint1 from one end to the other and back. The
+  detector finds where Joint1 crosses the midline of its swing, with hysteresis so that tremor
+  and encoder steps cannot fake a crossing, and puts the stroke boundaries half-way between a
+  return crossing and the next outgoing one (for a symmetric sweep that is the turning point).
+* Temporal feature: "the average time required to complete the three wiping cycles": the mean
+  stroke duration (s).
+* Physical feature: "the median of the estimated torque within each cycle for Joint2 and
+  Joint3, averaged into a single value per trial" (Nm).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Default number of strokes in a trial (the paper's task).
+N_STROKES = 3
+#: Hysteresis of the crossing detector, as a fraction of the swing's half-range.
+HYSTERESIS = 0.25
+#: A swing smaller than this (rad, half-range) is not a stroke at all.
+MIN_SWING = 0.05
+
+
+@dataclass(frozen=True)
+class Strokes:
+    """Detected strokes of one trial: boundaries (n + 1,) s; ``n`` complete strokes."""
+
+    boundaries: np.ndarray  # (n + 1,) s: start of the first stroke, end of each
+    up: np.ndarray  # (k,) s, outgoing midline crossings
+    down: np.ndarray  # (k,) s, returning midline crossings
+
+    @property
+    def count(self) -> int:
+        return max(len(self.boundaries) - 1, 0)
+
+    @property
+    def durations(self) -> np.ndarray:
+        """(n,) s, one per complete stroke."""
+        return np.diff(self.boundaries)
+
+
+def _crossings(t: np.ndarray, x: np.ndarray, mid: float, h: float) -> tuple[np.ndarray, ...]:
+    """Midline crossings with hysteresis: times (interpolated) of upward and downward passes.
+
+    A pass counts once the signal has gone from below ``mid - h`` to above ``mid + h`` (or back);
+    its time is where it last crossed ``mid`` on the way. The trace is taken to start below.
+    """
+    above = x >= mid
+    cross = np.nonzero(above[1:] != above[:-1])[0] + 1  # x crossed mid between j - 1 and j
+    outside = np.nonzero((x < mid - h) | (x > mid + h))[0]
+    side = np.where(x[outside] > mid, 1, -1)
+    previous = np.concatenate([[-1], side[:-1]])
+    ups, downs = [], []
+    for c in np.nonzero(side != previous)[0]:
+        i = outside[c]
+        k = np.searchsorted(cross, i, side="right") - 1
+        if k < 0:  # already past the midline at the first sample
+            tc = t[0]
+        else:
+            j = cross[k]
+            x0, x1 = x[j - 1], x[j]
+            tc = t[j - 1] + (mid - x0) / (x1 - x0) * (t[j] - t[j - 1])
+        (ups if side[c] > 0 else downs).append(float(tc))
+    return np.array(ups), np.array(downs)
+
+
+def detect_strokes(
+    time: np.ndarray, joint1: np.ndarray, n_max: int | None = None, min_swing: float = MIN_SWING
+) -> Strokes:
+    """Strokes in a Joint1 angle trace ``joint1`` (T,) rad sampled at ``time`` (T,) s.
+
+    The first stroke starts at whichever end the trace starts nearer to. ``n_max`` keeps at most
+    that many strokes. A trace that never swings by ``min_swing`` (rad) has no strokes.
+    """
+    t = np.asarray(time, dtype=float)
+    x = np.asarray(joint1, dtype=float)
+    if t.ndim != 1 or x.shape != t.shape:
+        raise ValueError(f"time {t.shape} and joint1 {x.shape}: expected two (T,) arrays")
+    if len(t) < 3 or not np.isfinite(x).all():
+        raise ValueError("joint1 must hold at least 3 finite samples")
+    lo, hi = np.percentile(x, [1, 99])
+    half = 0.5 * (hi - lo)
+    empty = Strokes(np.zeros(0), np.zeros(0), np.zeros(0))
+    if half < min_swing:
+        return empty
+    mid = 0.5 * (hi + lo)
+    if x[0] > mid:  # starting at the upper end: mirror, so "out" is always upward
+        x = 2 * mid - x
+    up, down = _crossings(t, x, mid, HYSTERESIS * half)
+    # Passes alternate, outgoing first: stroke k is (up[k], down[k]) once it has come back.
+    n = len(down) if n_max is None else min(len(down), n_max)
+    if n == 0:
+        return Strokes(np.zeros(0), up, down)
+    u, d = up[:n], down[:n]
+    # Inner boundaries half-way between a return and the next departure; the outer ones a quarter
+    # of the neighbouring stroke beyond the first departure and the last return.
+    inner = 0.5 * (d[:-1] + u[1:])
+    first = u[0] - 0.5 * (d[0] - u[0])
+    last = d[-1] + 0.5 * (d[-1] - u[-1])
+    return Strokes(np.concatenate([[first], inner, [last]]), up, down)
+
+
+def temporal_feature(strokes: Strokes, n: int = N_STROKES) -> float:
+    """Mean stroke duration (s) over the first ``n`` strokes; NaN if fewer were completed."""
+    if strokes.count < n:
+        return float("nan")
+    return float(np.mean(strokes.durations[:n]))
+
+
+def physical_feature(
+    time: np.ndarray, torque: np.ndarray, strokes: Strokes, n: int = N_STROKES
+) -> float:
+    """Median follower torque per stroke for Joint2 and Joint3, averaged (Nm); NaN if < n strokes.
+
+    ``torque`` is (T, 2) (Joint2, Joint3) or (T, 5) (all joints; Joint2 and Joint3 are taken).
+    """
+    tau = np.asarray(torque, dtype=float)
+    if tau.ndim != 2 or tau.shape[1] not in (2, 5) or len(tau) != len(time):
+        raise ValueError(
+            f"torque has shape {tau.shape}: expected (T, 2) or (T, 5), T = {len(time)}"
+        )
+    if tau.shape[1] == 5:
+        tau = tau[:, 1:3]
+    if strokes.count < n:
+        return float("nan")
+    t = np.asarray(time)
+    b = strokes.boundaries
+    medians = [np.median(tau[(t >= b[k]) & (t < b[k + 1])], axis=0) for k in range(n)]
+    return float(np.mean(medians))
+
+
+def episode_features(episode, n: int = N_STROKES) -> dict[str, float]:
+    """Both features and the stroke count of one recorded trial (follower channels only)."""
+    strokes = detect_strokes(episode.time, episode.theta[:, 1, 0])
+    return {
+        "strokes": strokes.count,
+        "temporal": temporal_feature(strokes, n),
+        "physical": physical_feature(episode.time, episode.tau[:, 1], strokes, n),
+    }

@@ -1,0 +1,273 @@
+"""The whiteboard task: the board, the wiping poses, the ink, and the pad's contact and friction.
+
+The board lies flat in front of the follower (``assets/wiping_scene.xml`` says why there). A stroke
+sweeps Joint1 at a constant radius with the gripper pointing straight down, so Joint2-4 hold one
+posture along the whole path and the press loads Joint2/Joint3. Ink is a fixed set of marker dots
+in the swept band; a dot is wiped when the felt pad covers it while the pad touches the board.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+
+from .kinematics import solve_ik
+from .robot import ArmIndex, load_model
+
+SCENE = "wiping_scene.xml"
+#: The tool points straight down: pitch q2 + q3 + q4 (rad) of the gripper axis below horizontal.
+TOOL_PITCH = np.pi / 2
+#: Radius (m) of the stroke's arc about Joint1's axis, and its nominal half-sweep of Joint1 (rad).
+STROKE_RADIUS = 0.20
+STROKE_AMPLITUDE = 0.45
+#: Height (m) of the pad above the board at rest before the operator lowers it.
+HOVER_HEIGHT = 0.015
+#: A pad counts as touching the board when the normal force exceeds this (N).
+CONTACT_THRESHOLD = 0.02
+#: Slip speed (m/s) below which the pad's Coulomb friction is regularised into a steep drag.
+FRICTION_VEPS = 0.005
+#: Ticks between ink checks.
+INK_EVERY = 4
+#: The ink: dots on the board in the band the pad sweeps (radius +-, angle +-), fixed layout.
+INK_RADII = (0.178, 0.222)  # m
+INK_HALF_ANGLE = 0.40  # rad
+INK_DOT_RADIUS = 0.003  # m
+INK_SPACING = 0.005  # m between dots along a scribble
+INK_SCRIBBLES = 9
+INK_LAYOUT_SEED = 20260312  # the board's content, the same in every trial
+
+
+@dataclass(frozen=True)
+class TaskGeometry:
+    """Indices and dimensions of one compiled wiping scene, looked up by name."""
+
+    surface_z: float  # m, height of the board's top face
+    board_geom: int
+    pad_geom: int  # the pad's box (its footprint wipes the ink)
+    cleaner_geoms: tuple[int, ...]  # every colliding geom of the cleaner
+    pad_site: int
+    pad_half_width: float  # m, across the sweep (pad's local y)
+    pad_half_length: float  # m, along the radius (pad's local z)
+    board_center: np.ndarray  # (3,) m
+    board_half: np.ndarray  # (2,) m, half extents in x and y
+
+    def roles(self, ngeom: int) -> np.ndarray:
+        """(ngeom,) int: 1 for the cleaner's colliding geoms, 2 for the board, 0 otherwise."""
+        role = np.zeros(ngeom, dtype=np.int64)
+        role[list(self.cleaner_geoms)] = 1
+        role[self.board_geom] = 2
+        return role
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> TaskGeometry:
+        def lookup(kind: mujoco.mjtObj, name: str) -> int:
+            i = mujoco.mj_name2id(model, kind, name)
+            if i < 0:
+                raise ValueError(f"scene has no {kind.name[6:].lower()} named {name!r}")
+            return i
+
+        board = lookup(mujoco.mjtObj.mjOBJ_GEOM, "board")
+        pad = lookup(mujoco.mjtObj.mjOBJ_GEOM, "follower/pad")
+        cleaner = lookup(mujoco.mjtObj.mjOBJ_BODY, "follower/cleaner")
+        colliding = tuple(
+            g for g in range(model.ngeom)
+            if model.geom_bodyid[g] == cleaner and model.geom_contype[g] != 0
+        )  # fmt: skip
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        center = data.geom_xpos[board].copy()
+        return cls(
+            surface_z=float(center[2] + model.geom_size[board, 2]),
+            board_geom=board,
+            pad_geom=pad,
+            cleaner_geoms=colliding,
+            pad_site=lookup(mujoco.mjtObj.mjOBJ_SITE, "follower/pad"),
+            pad_half_width=float(model.geom_size[pad, 1]),
+            pad_half_length=float(model.geom_size[pad, 2]),
+            board_center=center,
+            board_half=model.geom_size[board, :2].copy(),
+        )
+
+
+@lru_cache(maxsize=16)
+def _posture(radius: float, height: float) -> tuple[float, ...]:
+    model = load_model(SCENE)
+    index, geom = ArmIndex.of(model), TaskGeometry.of(model)
+    target = np.array([radius, 0.0, geom.surface_z + height])
+    q = solve_ik(
+        model, index, target, np.array([0.0, 0.3, 0.0, 1.2, 0.0]), pitch=TOOL_PITCH,
+        site=geom.pad_site,
+    )  # fmt: skip
+    return tuple(q)
+
+
+def wiping_pose(joint1: float, radius: float = STROKE_RADIUS, height: float = 0.0) -> np.ndarray:
+    """Joint angles (5,) rad with the pad's face centre ``height`` m above the board at ``radius``.
+
+    The tool is vertical, so the pose is Joint1 = ``joint1`` on top of one posture of Joint2-4 (the
+    arm is symmetric about Joint1's axis); Joint5 (the gripper) stays at 0.
+    """
+    q = np.array(_posture(round(float(radius), 6), round(float(height), 6)))
+    q[0] = joint1
+    return q
+
+
+def ink_layout(geom: TaskGeometry | None = None) -> np.ndarray:
+    """World positions (N, 3) m of the ink dots: marker scribbles across the swept band."""
+    surface = (geom or TaskGeometry.of(load_model(SCENE))).surface_z
+    rng = np.random.default_rng(INK_LAYOUT_SEED)
+    (r0, r1), half = INK_RADII, INK_HALF_ANGLE
+    dots = []
+    for k in range(INK_SCRIBBLES):
+        # Each scribble runs across the band's angle range at a wavering radius (a marker line).
+        lo = -half + (2 * half) * k / INK_SCRIBBLES
+        span = 2 * half / INK_SCRIBBLES * rng.uniform(1.5, 2.5)
+        angles = np.linspace(lo, min(lo + span, half), 64)
+        u = np.linspace(0.0, 1.0, len(angles))
+        wave = sum(
+            rng.uniform(0.15, 0.35)
+            * np.sin(2 * np.pi * rng.uniform(1.0, 3.0) * u + rng.uniform(0, 6.3))
+            for _ in range(2)
+        )  # fmt: skip
+        radii = 0.5 * (r0 + r1) + 0.5 * (r1 - r0) * np.clip(wave / 0.7, -1.0, 1.0)
+        pts = np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1)
+        # Resample at a constant spacing along the curve.
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        s = np.arange(0.0, arc[-1], INK_SPACING)
+        dots.append(np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], 1))
+    xy = np.concatenate(dots)
+    return np.column_stack([xy, np.full(len(xy), surface)])
+
+
+class Ink:
+    """Which ink dots remain on each environment's board, shaped (n_envs, N) bool.
+
+    :meth:`wipe` removes the dots under the pad's footprint in the environments whose pad touches
+    the board; ``fraction_wiped`` is the measurable outcome of a trial.
+    """
+
+    def __init__(self, geom: TaskGeometry, n_envs: int = 1, dots: np.ndarray | None = None):
+        self.geom = geom
+        self.dots = ink_layout(geom) if dots is None else np.asarray(dots, dtype=float)
+        self.remaining = np.ones((n_envs, len(self.dots)), dtype=bool)
+
+    def reset(self) -> None:
+        self.remaining[...] = True
+
+    def wipe(self, env: int, data: mujoco.MjData) -> None:
+        """Erase the dots under environment ``env``'s pad (call only while it touches the board)."""
+        g = self.geom
+        local = (self.dots - data.geom_xpos[g.pad_geom]) @ data.geom_xmat[g.pad_geom].reshape(3, 3)
+        under = (np.abs(local[:, 1]) <= g.pad_half_width) & (
+            np.abs(local[:, 2]) <= g.pad_half_length
+        )
+        self.remaining[env] &= ~under
+
+    @property
+    def fraction_wiped(self) -> np.ndarray:
+        """(n_envs,) share of the dots wiped so far."""
+        return 1.0 - self.remaining.mean(axis=1)
+
+
+def pad_normal_force(
+    data: mujoco.MjData, geom: TaskGeometry, role: np.ndarray | None = None
+) -> float:
+    """Normal force (N) between the cleaner and the board, from the constraint solver.
+
+    ``role`` (ngeom,) marks cleaner geoms 1 and the board 2 (see :meth:`TaskGeometry.roles`).
+    """
+    if data.ncon == 0:
+        return 0.0
+    role = geom.roles(len(data.geom_xpos)) if role is None else role
+    codes = role[data.contact.geom]  # (ncon, 2)
+    rows = codes[:, 0] * codes[:, 1] == 2  # one cleaner geom and the board
+    if not rows.any():
+        return 0.0
+    # condim 1: each contact has one constraint row, its normal force (>= 0).
+    return float(data.efc_force[data.contact.efc_address[rows]].sum())
+
+
+class BoardContact:
+    """The pad on the board in every environment of a sim: normal force, friction, and the ink.
+
+    Call :meth:`update` after every physics step. It reads the normal force N from the solver,
+    applies Coulomb friction on the pad for the next step, and wipes the ink under a touching pad.
+
+    Why the friction is ours: MuJoCo's convex soft contact lets a *sliding* contact separate
+    (the solver trades normal against tangential residual, roughly v_n ~ mu |v_t|), which makes
+    the pad hop on the board at about 250 Hz and lose contact on half the ticks
+    (``tests/test_whiteboard.py`` keeps the evidence). So the MuJoCo contact is frictionless
+    (condim 1) and the friction is regularised Coulomb at the pad's face centre:
+
+        F_t = -mu N v_t / sqrt(|v_t|^2 + v_eps^2)
+
+    with mu from the pad/board geoms (the larger of the two, as MuJoCo combines them) and
+    v_eps = ``FRICTION_VEPS``: below that slip speed friction acts as a steep viscous drag.
+    """
+
+    def __init__(self, sim, ink: bool = True) -> None:
+        model = sim.model
+        self.geom = TaskGeometry.of(model)
+        g = self.geom
+        self.mu = float(
+            max(model.geom_friction[g.pad_geom, 0], model.geom_friction[g.board_geom, 0])
+        )
+        self.body = int(model.geom_bodyid[g.pad_geom])
+        self.n_envs = sim.n_envs
+        self.ink = Ink(g, sim.n_envs) if ink else None
+        self.normal = np.zeros(sim.n_envs)  # N, latest normal force per environment
+        self.friction = np.zeros((sim.n_envs, 3))  # N, world frame, friction on the pad
+        self._vel = np.zeros(6)
+        self._role = g.roles(model.ngeom)
+        self.reset(sim)
+
+    def reset(self, sim) -> None:
+        """Clear the applied friction, the force readings and the ink of every environment."""
+        for data in sim.datas:
+            data.xfrc_applied[self.body] = 0.0
+        self.normal[:] = 0.0
+        self.friction[:] = 0.0
+        if self.ink is not None:
+            self.ink.reset()
+
+    @property
+    def force_on_board(self) -> np.ndarray:
+        """(n_envs, 3) N, world frame: what the pad exerts on the board (normal and friction)."""
+        out = -self.friction.copy()
+        out[:, 2] -= self.normal
+        return out
+
+    def update(self, sim, tick: int = 0) -> None:
+        """After a step: read N, set friction for the next step, wipe the ink under a touching pad.
+
+        The ink is checked every ``INK_EVERY`` ticks (the pad moves under 2 mm in that time).
+        """
+        g, model, vel, body = self.geom, sim.model, self._vel, self.body
+        wipe = self.ink is not None and tick % INK_EVERY == 0
+        for e, data in enumerate(sim.datas):
+            n = pad_normal_force(data, g, self._role)
+            self.normal[e] = n
+            if n <= 0.0:
+                if self.friction[e].any():
+                    self.friction[e] = 0.0
+                    data.xfrc_applied[body] = 0.0
+                continue
+            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, g.pad_site, vel, 0)
+            vx, vy = float(vel[3]), float(vel[4])  # the board is horizontal: slip in its plane
+            scale = -self.mu * n / np.sqrt(vx * vx + vy * vy + FRICTION_VEPS**2)
+            fx, fy = scale * vx, scale * vy
+            px, py, pz = data.site_xpos[g.pad_site] - data.xipos[body]
+            self.friction[e, 0], self.friction[e, 1] = fx, fy
+            # Force at the pad's face centre = force at the body's centre of mass + moment.
+            data.xfrc_applied[body] = (fx, fy, 0.0, -pz * fy, pz * fx, px * fy - py * fx)
+            if wipe and n > CONTACT_THRESHOLD:
+                self.ink.wipe(e, data)
+
+
+def initial_pose(joint1: float = -STROKE_AMPLITUDE) -> np.ndarray:
+    """Both arms (2, 5) rad at rest with the pad ``HOVER_HEIGHT`` above the board (never inside)."""
+    q = wiping_pose(joint1, height=HOVER_HEIGHT)
+    return np.stack([q, q])
