@@ -2,13 +2,13 @@
   The wiping task: the follower wipes a whiteboard that lies flat on the table in front of it; the
   leader stands beside it in free space, where the operator's hand moves it.
 
-  Why this pose (bimode_edu/whiteboard.py computes and tests the numbers): the board's surface is
-  z = 12 mm and its centre 0.20 m in front of the follower's base, so the pad reaches it with the
-  gripper pointing straight down at mid reach (J2 about 0.36, J3 -0.13, J4 1.34 rad: every joint at
-  least 0.6 rad inside its limits). A vertical tool puts the press on Joint2 and Joint3 (lever arms
-  0.19 and 0.12 m) and none on Joint4; gravity plus the firmest press stays under 40 % of the
-  4.1 Nm stall torque. The stroke is a Joint1 sweep of about +-0.45 rad at constant radius: the
-  posture of Joint2-4 does not change along it, and the 24 x 36 cm board holds the swept band.
+  Why this pose (bimode_edu/whiteboard.py holds the numbers; tests/test_whiteboard.py checks them):
+  the board's surface is z = 12 mm and its centre 0.20 m in front of the follower's base. The
+  stroke is an arc of radius 0.19 m about Joint1's axis, swept by Joint1 (about +-0.45 rad) with
+  the gripper pointing straight down: Joint2-4 keep one posture along the whole arc (about 0.37,
+  -0.15, 1.35 rad, every joint at least 0.5 rad inside its limits). A vertical tool puts the press
+  on Joint2 and Joint3 (lever arms 0.19 and 0.12 m) and none on Joint4, and gravity plus the firmest
+  press stays under 40 % of the 4.1 Nm stall torque. The 24 x 36 cm board holds the swept band.
 
   The follower holds the cleaner: robot.load_model attaches cleaner.xml at the site follower/grip,
   as the <custom> entry below asks. Arms and pad collide with the environment only.

@@ -1,5 +1,8 @@
 """Throughput figures of the simulator and controller, measured in one run (``bimode-edu bench``).
 
+``episode_real_time_factor`` is simulated seconds per wall second of one whole wiping trial
+(moderate speed and force, about 14 s simulated), everything included.
+
 Each figure is the median of ``repeats`` timed runs after one warm-up. All start from the same
 pose (the free-motion pose of ``teleop``) so raw and controlled physics do comparable work.
 """
@@ -14,6 +17,7 @@ import mujoco
 import numpy as np
 
 from . import __version__
+from .episode import run_episode
 from .sim import BilateralSim
 from .teleop import FREE_PITCH, FREE_TIP, free_motion, pose_for_tip
 
@@ -69,6 +73,10 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
         free_motion(duration=duration)
         return duration
 
+    def episode() -> float:
+        # One moderate/moderate wiping trial: operator, controller, contact, friction and ink.
+        return run_episode(0.5, 0.5, seed=0).time[-1] + single.config.dt
+
     raw_rate = _median_rate(raw, repeats)
     ctrl_rate = _median_rate(controlled, repeats)
     return {
@@ -78,6 +86,7 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
         "real_time_factor": _median_rate(teleop_run, repeats),
         "batched_env_steps_per_s": _median_rate(batch, repeats),
         "batched_n_envs": n_batched,
+        "episode_real_time_factor": _median_rate(episode, repeats),
         "steps_per_run": steps,
         "repeats": repeats,
         "mujoco": mujoco.__version__,

@@ -1,4 +1,4 @@
-"""The ``bimode-edu`` command: ``teleop`` (the main job for now) and ``bench``."""
+"""The ``bimode-edu`` command: ``teleop`` (the main job for now), ``wipe`` and ``bench``."""
 
 from __future__ import annotations
 
@@ -66,6 +66,61 @@ def _teleop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _wipe(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .demonstrator import check_directive
+    from .episode import run_episode
+    from .files import provenance, save_figure, write_json
+    from .metrics import detect_strokes, physical_feature, temporal_feature
+    from .task_plots import plot_episode
+    from .viz import episode_scene
+
+    y_temp = check_directive("y_temp", args.speed)
+    y_phys = check_directive("y_phys", args.force)
+    if args.seed < 0:
+        raise ValueError(f"seed = {args.seed}: expected a non-negative integer")
+    out = Path(args.out)
+    start = time.perf_counter()
+    ep = run_episode(y_temp, y_phys, args.seed, progress=not args.no_progress)
+    wall = time.perf_counter() - start
+    strokes = detect_strokes(ep.time, ep.theta[:, 1, 0])
+    summary = {
+        "y_temp": y_temp,
+        "y_phys": y_phys,
+        "seed": args.seed,
+        "operator": ep.plan.to_dict(),
+        "strokes_detected": strokes.count,
+        "stroke_durations_s": strokes.durations.tolist(),
+        "temporal_feature_s": temporal_feature(strokes),
+        "physical_feature_nm": physical_feature(ep.time, ep.tau[:, 1], strokes),
+        "contact_fraction_per_stroke": ep.stroke_contact(strokes.boundaries).tolist(),
+        "wiped_fraction": ep.wiped_fraction,
+        "saturation_fraction": ep.saturation_fraction(),
+        "simulated_s": float(ep.time[-1]),
+        "wall_s": wall,
+        **provenance(),
+    }
+    fig = plot_episode(ep)
+    save_figure(fig, out / "episode.png")
+    plt.close(fig)
+    scene = episode_scene(ep)
+    try:
+        scene.save_html(out / "episode.html")
+    finally:
+        scene.close()
+    write_json(out / "summary.json", summary)
+    print(
+        f"{strokes.count} strokes of {summary['temporal_feature_s']:.2f} s, physical feature "
+        f"{summary['physical_feature_nm']:.3f} Nm, ink wiped {100 * ep.wiped_fraction:.0f} %; "
+        f"wrote episode.png, episode.html, summary.json to {out}/"
+    )
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
@@ -92,6 +147,13 @@ def build_parser() -> argparse.ArgumentParser:
     teleop.add_argument("--quick", action="store_true", help="shorter runs (as BIMODE_EDU_QUICK=1)")
     teleop.add_argument("--no-progress", action="store_true", help="hide progress bars")
     teleop.set_defaults(func=_teleop)
+    wipe = sub.add_parser("wipe", help="one wiping demonstration: plot, meshcat HTML and features")
+    wipe.add_argument("--speed", type=float, default=0.5, help="y_temp in [0, 1] (1 = fast)")
+    wipe.add_argument("--force", type=float, default=0.5, help="y_phys in [0, 1] (1 = strong)")
+    wipe.add_argument("--seed", type=int, default=0, help="the operator's variability (default 0)")
+    wipe.add_argument("--out", default="out/wipe", help="output folder (default out/wipe)")
+    wipe.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    wipe.set_defaults(func=_wipe)
     bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--steps", type=int, default=4000, help="ticks per timed run (default 4000)")

@@ -8,6 +8,7 @@ truth (contact force on the board, ink wiped, the operator's schedule) is kept a
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -88,6 +89,12 @@ class Episode:
     def window(self, start: float, stop: float = np.inf) -> np.ndarray:
         """Boolean mask (T,) of samples with start <= time < stop (s)."""
         return (self.time >= start) & (self.time < stop)
+
+    def stroke_contact(self, boundaries: np.ndarray) -> np.ndarray:
+        """Share of samples with the pad on the board within each stroke, (n,) for n + 1 bounds."""
+        b = np.asarray(boundaries, dtype=float)
+        return np.array([self.in_contact[self.window(lo, hi)].mean() for lo, hi in
+                         itertools.pairwise(b)])  # fmt: skip
 
     def saturation_fraction(self) -> float:
         """Share of ticks on which any joint's command sat at the torque limit."""
@@ -177,3 +184,31 @@ def joint_limit_fraction(episode: Episode, margin: float = 1e-3) -> float:
     q = episode.theta_true
     near = (q <= lim[..., 0] + margin) | (q >= lim[..., 1] - margin)
     return float(np.mean(np.any(near, axis=(1, 2))))
+
+
+#: The paper's directive levels: slow / moderate / fast and weak / moderate / strong.
+LEVELS = (0.0, 0.5, 1.0)
+
+
+def grid_trials(
+    seeds: Sequence[int] = (0,), levels: Sequence[float] = LEVELS
+) -> list[tuple[float, float, int]]:
+    """Every (y_temp, y_phys) pair of ``levels`` with every seed, speed-major order."""
+    return [(yt, yp, int(s)) for yt in levels for yp in levels for s in seeds]
+
+
+def run_grid(
+    seeds: Sequence[int] = (0,),
+    levels: Sequence[float] = LEVELS,
+    fps: float = 30.0,
+    progress: bool = False,
+    config: BilateralConfig | None = None,
+) -> list[Episode]:
+    """All conditions x seeds, in :func:`grid_trials` order; one batch per speed level (trials in
+    a batch last about as long, so little is simulated past a trial's end)."""
+    trials = grid_trials(seeds, levels)
+    episodes: list[Episode] = []
+    for yt in levels:
+        batch = [t for t in trials if t[0] == yt]
+        episodes += run_episodes(batch, config=config, fps=fps, progress=progress)
+    return episodes

@@ -143,3 +143,25 @@ def episode_features(episode, n: int = N_STROKES) -> dict[str, float]:
         "temporal": temporal_feature(strokes, n),
         "physical": physical_feature(episode.time, episode.tau[:, 1], strokes, n),
     }
+
+
+def summarise_levels(rows: list[dict]) -> dict[str, dict[float, dict[str, float]]]:
+    """Per-level mean, std and count of each feature, grouped by its own directive.
+
+    ``rows`` hold ``y_temp``, ``y_phys``, ``temporal`` and ``physical`` per trial. The temporal
+    feature is grouped by y_temp (pooling y_phys) and the physical one by y_phys, as the paper
+    groups trials for its reference lines.
+    """
+    out: dict[str, dict[float, dict[str, float]]] = {}
+    for feature, label in (("temporal", "y_temp"), ("physical", "y_phys")):
+        x = np.array([r[label] for r in rows], dtype=float)
+        y = np.array([r[feature] for r in rows], dtype=float)
+        out[feature] = {
+            float(v): {
+                "mean": float(np.nanmean(y[x == v])),
+                "std": float(np.nanstd(y[x == v])),
+                "n": int(np.sum(x == v)),
+            }
+            for v in np.unique(x)
+        }
+    return out

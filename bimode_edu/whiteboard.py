@@ -21,7 +21,7 @@ SCENE = "wiping_scene.xml"
 #: The tool points straight down: pitch q2 + q3 + q4 (rad) of the gripper axis below horizontal.
 TOOL_PITCH = np.pi / 2
 #: Radius (m) of the stroke's arc about Joint1's axis, and its nominal half-sweep of Joint1 (rad).
-STROKE_RADIUS = 0.20
+STROKE_RADIUS = 0.19
 STROKE_AMPLITUDE = 0.45
 #: Height (m) of the pad above the board at rest before the operator lowers it.
 HOVER_HEIGHT = 0.015
@@ -32,7 +32,7 @@ FRICTION_VEPS = 0.005
 #: Ticks between ink checks.
 INK_EVERY = 4
 #: The ink: dots on the board in the band the pad sweeps (radius +-, angle +-), fixed layout.
-INK_RADII = (0.178, 0.222)  # m
+INK_BAND = 0.022  # m, half-width of the inked band about the stroke's radius
 INK_HALF_ANGLE = 0.40  # rad
 INK_DOT_RADIUS = 0.003  # m
 INK_SPACING = 0.005  # m between dots along a scribble
@@ -53,6 +53,7 @@ class TaskGeometry:
     pad_half_length: float  # m, along the radius (pad's local z)
     board_center: np.ndarray  # (3,) m
     board_half: np.ndarray  # (2,) m, half extents in x and y
+    axis: np.ndarray  # (2,) m, where the follower's Joint1 axis meets the table (x, y)
 
     def roles(self, ngeom: int) -> np.ndarray:
         """(ngeom,) int: 1 for the cleaner's colliding geoms, 2 for the board, 0 otherwise."""
@@ -89,6 +90,7 @@ class TaskGeometry:
             pad_half_length=float(model.geom_size[pad, 2]),
             board_center=center,
             board_half=model.geom_size[board, :2].copy(),
+            axis=data.xpos[lookup(mujoco.mjtObj.mjOBJ_BODY, "follower/link2")][:2].copy(),
         )
 
 
@@ -96,7 +98,7 @@ class TaskGeometry:
 def _posture(radius: float, height: float) -> tuple[float, ...]:
     model = load_model(SCENE)
     index, geom = ArmIndex.of(model), TaskGeometry.of(model)
-    target = np.array([radius, 0.0, geom.surface_z + height])
+    target = np.array([geom.axis[0] + radius, geom.axis[1], geom.surface_z + height])
     q = solve_ik(
         model, index, target, np.array([0.0, 0.3, 0.0, 1.2, 0.0]), pitch=TOOL_PITCH,
         site=geom.pad_site,
@@ -105,7 +107,8 @@ def _posture(radius: float, height: float) -> tuple[float, ...]:
 
 
 def wiping_pose(joint1: float, radius: float = STROKE_RADIUS, height: float = 0.0) -> np.ndarray:
-    """Joint angles (5,) rad with the pad's face centre ``height`` m above the board at ``radius``.
+    """Joint angles (5,) rad with the pad's face centre ``height`` m above the board, ``radius`` m
+    from Joint1's axis.
 
     The tool is vertical, so the pose is Joint1 = ``joint1`` on top of one posture of Joint2-4 (the
     arm is symmetric about Joint1's axis); Joint5 (the gripper) stays at 0.
@@ -117,9 +120,9 @@ def wiping_pose(joint1: float, radius: float = STROKE_RADIUS, height: float = 0.
 
 def ink_layout(geom: TaskGeometry | None = None) -> np.ndarray:
     """World positions (N, 3) m of the ink dots: marker scribbles across the swept band."""
-    surface = (geom or TaskGeometry.of(load_model(SCENE))).surface_z
+    geom = geom or TaskGeometry.of(load_model(SCENE))
     rng = np.random.default_rng(INK_LAYOUT_SEED)
-    (r0, r1), half = INK_RADII, INK_HALF_ANGLE
+    (r0, r1), half = (STROKE_RADIUS - INK_BAND, STROKE_RADIUS + INK_BAND), INK_HALF_ANGLE
     dots = []
     for k in range(INK_SCRIBBLES):
         # Each scribble runs across the band's angle range at a wavering radius (a marker line).
@@ -138,8 +141,8 @@ def ink_layout(geom: TaskGeometry | None = None) -> np.ndarray:
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
         s = np.arange(0.0, arc[-1], INK_SPACING)
         dots.append(np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], 1))
-    xy = np.concatenate(dots)
-    return np.column_stack([xy, np.full(len(xy), surface)])
+    xy = np.concatenate(dots) + geom.axis  # angles and radii are about Joint1's axis
+    return np.column_stack([xy, np.full(len(xy), geom.surface_z)])
 
 
 class Ink:
@@ -271,3 +274,28 @@ def initial_pose(joint1: float = -STROKE_AMPLITUDE) -> np.ndarray:
     """Both arms (2, 5) rad at rest with the pad ``HOVER_HEIGHT`` above the board (never inside)."""
     q = wiping_pose(joint1, height=HOVER_HEIGHT)
     return np.stack([q, q])
+
+
+def describe_pose(radius: float = STROKE_RADIUS) -> dict[str, object]:
+    """The numbers behind the board's placement, at the middle of the stroke.
+
+    Posture (rad), distance of each joint to its nearest limit (rad), the reaction torque per
+    newton pressed down (Nm/N: the lever arms), and the gravity torque (Nm) of the follower.
+    """
+    from .robot import joint_limits, set_arm_pose
+
+    model = load_model(SCENE)
+    index, geom = ArmIndex.of(model), TaskGeometry.of(model)
+    data = mujoco.MjData(model)
+    q = wiping_pose(0.0, radius)
+    set_arm_pose(model, data, index, np.stack([q, q]))
+    jac = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jac, None, geom.pad_site)
+    lim = joint_limits(model, index)[1]
+    return {
+        "posture_rad": q[:4],
+        "limit_margin_rad": np.minimum(q - lim[:, 0], lim[:, 1] - q)[:4],
+        "torque_per_newton_nm": -jac[2, index.dof[1]][:4],
+        "gravity_torque_nm": -data.qfrc_bias[index.dof[1]][:4],
+        "pad_position_m": data.site_xpos[geom.pad_site].copy(),
+    }

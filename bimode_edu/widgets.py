@@ -12,6 +12,14 @@ from .plots import plot_force_balance
 from .teleop import TeleopRun, press
 
 
+def show_figure(output: widgets.Output, fig) -> None:
+    """Replace ``output``'s content with a matplotlib figure (and free the figure)."""
+    output.clear_output(wait=True)
+    with output:
+        display(fig)
+    plt.close(fig)
+
+
 class PushExplorer(widgets.VBox):
     """A slider for the operator's push (N) on the leader; each release re-runs ``teleop.press``.
 
@@ -48,8 +56,94 @@ class PushExplorer(widgets.VBox):
             f"Joint3 {j3:.2f} Nm; RMS(&tau;<sub>l</sub>+&tau;<sub>f</sub>) / RMS(J<sup>T</sup>F) "
             f"&le; {bal:.3f}; simulated {self.duration:.0f} s in {wall:.2f} s"
         )
-        self.output.clear_output(wait=True)
-        with self.output:
-            fig = plot_force_balance(run)
-            display(fig)
-            plt.close(fig)
+        show_figure(self.output, plot_force_balance(run))
+
+
+class WipingExplorer(widgets.VBox):
+    """Speed and force sliders (directives y_temp, y_phys); each release re-runs a demonstration
+    and redraws its plots and the 3-D view.
+
+    ``view="live"`` shows the meshcat server's viewer (JupyterLab with a running kernel; each run
+    re-animates it in place), ``"static"`` embeds a self-contained animation in the output (works
+    without a kernel, but puts megabytes into the notebook per run), ``None`` no 3-D view.
+    ``last_episode`` holds the latest :class:`~bimode_edu.episode.Episode`; ``runs`` counts them.
+    """
+
+    def __init__(
+        self,
+        y_temp: float = 0.5,
+        y_phys: float = 0.5,
+        seed: int = 0,
+        view: str | None = "live",
+        fps: float = 15.0,
+    ) -> None:
+        from .demonstrator import check_directive
+
+        if view not in ("static", "live", None):
+            raise ValueError(f"view = {view!r}: expected 'static', 'live' or None")
+        check_directive("y_temp", y_temp)
+        check_directive("y_phys", y_phys)
+        self.view, self.fps = view, fps
+        common = dict(min=0.0, max=1.0, step=0.05, continuous_update=False, readout_format=".2f")
+        self.speed = widgets.FloatSlider(value=y_temp, description="speed y_temp", **common)
+        self.force = widgets.FloatSlider(value=y_phys, description="force y_phys", **common)
+        self.seed = widgets.BoundedIntText(value=seed, min=0, max=2**31 - 1, description="seed")
+        for w in (self.speed, self.force):
+            w.style.description_width = "initial"
+        self.status = widgets.HTML()
+        self.plot = widgets.Output()
+        self.scene_output = widgets.Output()
+        self.last_episode = None
+        self.runs = 0
+        self._scene = None
+        controls = widgets.HBox([self.speed, self.force, self.seed])
+        super().__init__([controls, self.status, self.plot, self.scene_output])
+        for w in (self.speed, self.force, self.seed):
+            w.observe(self._on_change, names="value")
+        self.refresh()
+
+    def _on_change(self, change) -> None:
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Run one demonstration at the sliders' directives and redraw everything."""
+        from .episode import run_episode
+        from .metrics import detect_strokes, physical_feature, temporal_feature
+        from .task_plots import plot_episode
+        from .viz import WipingScene
+
+        start = time.perf_counter()
+        ep = run_episode(float(self.speed.value), float(self.force.value), int(self.seed.value),
+                         fps=self.fps)  # fmt: skip
+        wall = time.perf_counter() - start
+        self.last_episode, self.runs = ep, self.runs + 1
+        strokes = detect_strokes(ep.time, ep.theta[:, 1, 0])
+        duration = temporal_feature(strokes)
+        feature = physical_feature(ep.time, ep.tau[:, 1], strokes)
+        contact = ep.in_contact[ep.window(strokes.boundaries[0], strokes.boundaries[-1])].mean()
+        self.status.value = (
+            f"{strokes.count} strokes, {duration:.2f} s each; physical feature {feature:.3f} Nm; "
+            f"pad on the board {100 * contact:.1f} % of the strokes; ink wiped "
+            f"{100 * ep.wiped_fraction:.0f} %; simulated {ep.time[-1]:.1f} s in {wall:.2f} s"
+        )
+        show_figure(self.plot, plot_episode(ep))
+        if self.view is None:
+            return
+        if self._scene is None:
+            self._scene = WipingScene()
+            if self.view == "live":
+                with self.scene_output:
+                    display(self._scene.live())
+        self._scene.show_episode(ep)
+        if self.view == "static":
+            self.scene_output.clear_output(wait=True)
+            with self.scene_output:
+                display(self._scene.embed())
+
+    def close(self) -> None:
+        """Close the widget and stop its meshcat server."""
+        scene = getattr(self, "_scene", None)  # also called by __del__ of a half-built widget
+        if scene is not None:
+            scene.close()
+            self._scene = None
+        super().close()

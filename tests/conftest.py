@@ -15,3 +15,27 @@ def free_run() -> teleop.TeleopRun:
 @pytest.fixture(scope="session")
 def press_run() -> teleop.TeleopRun:
     return teleop.press(duration=3.0, push=2.0)
+
+
+@pytest.fixture(scope="session")
+def demo_grid():
+    """9 conditions x 3 seeds of wiping demonstrations, with their features (about 20 s)."""
+    from bimode_edu.episode import run_grid
+    from bimode_edu.metrics import detect_strokes, physical_feature, temporal_feature
+
+    episodes = run_grid(seeds=(0, 1, 2), fps=5.0)
+    rows = []
+    for ep in episodes:
+        strokes = detect_strokes(ep.time, ep.theta[:, 1, 0])
+        rows.append(
+            {
+                "y_temp": ep.plan.y_temp,
+                "y_phys": ep.plan.y_phys,
+                "seed": ep.seed,
+                "strokes": strokes,
+                "temporal": temporal_feature(strokes),
+                "physical": physical_feature(ep.time, ep.tau[:, 1], strokes),
+                "episode": ep,
+            }
+        )
+    return rows

@@ -16,6 +16,7 @@ BENCH_KEYS = {
     "controller_overhead_ratio",
     "real_time_factor",
     "batched_env_steps_per_s",
+    "episode_real_time_factor",
 }
 
 
@@ -79,3 +80,21 @@ def test_quick_mode_parsing(monkeypatch):
     monkeypatch.setenv("BIMODE_EDU_QUICK", "maybe")
     with pytest.raises(ValueError, match="BIMODE_EDU_QUICK='maybe'"):
         quick_mode()
+
+
+def test_wipe_writes_plot_html_and_summary(tmp_path, capsys):
+    out = tmp_path / "wipe"
+    assert main(["wipe", "--speed", "1", "--force", "0", "--no-progress", "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == {"episode.png", "episode.html", "summary.json"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["strokes_detected"] == 3
+    assert summary["temporal_feature_s"] == pytest.approx(2.0, rel=0.15)
+    assert summary["operator"]["seed"] == 0
+
+
+@pytest.mark.parametrize(("flag", "value", "name"), [("--speed", "1.2", "y_temp"),
+                                                      ("--force", "nan", "y_phys")])  # fmt: skip
+def test_wipe_rejects_bad_directives(flag, value, name, capsys, tmp_path):
+    assert main(["wipe", flag, value, "--out", str(tmp_path / "x")]) == 2
+    assert f"{name} = " in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
