@@ -286,7 +286,10 @@ class BilateralController:
         if self._matrix is None:
             self._linear_tick(self._g_in)
         else:
-            np.dot(self._x, self._matrix, out=self._y)
+            # einsum, not BLAS: each environment's row is summed in the same order whatever the
+            # batch size, so a trial is bit-identical alone or batched (BLAS gemv and gemm differ
+            # in the last bits). About 6 us per tick for 45 environments; the physics is ~400 us.
+            np.einsum("ik,kj->ij", self._x, self._matrix, out=self._y)
             np.copyto(self._next_in, self._next_out)
         tau = self.tau_ref
         np.minimum(tau, self._limit, out=tau)

@@ -103,8 +103,9 @@ class GravityEvaluator:
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
         """Holding torque (Nm) at ``q`` (n_envs, 2, 5); the returned buffer is reused next call."""
-        np.dot(q.reshape(len(q), -1), self._angles, out=self._feat)
+        # einsum rather than BLAS: the same result for an environment at any batch size.
+        np.einsum("ik,kj->ij", q.reshape(len(q), -1), self._angles, out=self._feat)
         self._feat += self._phase
         np.cos(self._feat, out=self._feat)
-        np.dot(self._feat, self._weights, out=self._out_flat)
+        np.einsum("ik,kj->ij", self._feat, self._weights, out=self._out_flat)
         return self.out

@@ -104,7 +104,7 @@ def plot_speed_levels(episodes: Sequence, span: float = 6.0):
     ax.set_xlabel("time since the first stroke began (s)")
     ax.set_ylabel("follower Joint1 (rad)")
     ax.set_title(f"Temporal modifier: strokes completed in the first {span:g} s (grey)")
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     return fig
 

@@ -84,3 +84,16 @@ def test_board_reaction_reaches_the_operator_through_the_loop():
     tau_l, tau_f = ep.tau[m, 0, 1:3].mean(0), ep.tau[m, 1, 1:3].mean(0)
     assert np.all(tau_f > 0.4)  # Nm: pressing on the board loads Joint2 and Joint3
     assert np.all(np.abs(tau_l + tau_f) < 0.1 * tau_f), (tau_l, tau_f)  # action = reaction
+
+
+def test_a_trial_is_bit_identical_alone_batched_and_repeated():
+    fields = ("theta", "velocity", "tau", "tau_ref", "theta_true", "hand", "contact_force", "wiped")
+    alone = run_episode(1.0, 0.5, seed=3, fps=1.0)
+    again = run_episode(1.0, 0.5, seed=3, fps=1.0)
+    batch = run_episodes([(1.0, 0.0, 1), (1.0, 0.5, 3), (0.5, 1.0, 2)], fps=1.0)
+    for other in (again, batch[1]):
+        for f in fields:
+            assert np.array_equal(getattr(alone, f), getattr(other, f)), f
+    other_seed = run_episode(1.0, 0.5, seed=4, fps=1.0)
+    n = min(len(alone.time), len(other_seed.time))
+    assert not np.array_equal(alone.theta[:n], other_seed.theta[:n])
