@@ -1,7 +1,9 @@
 """Throughput figures of the simulator and controller, measured in one run (``bimode-edu bench``).
 
 ``episode_real_time_factor`` is simulated seconds per wall second of one whole wiping trial
-(moderate speed and force, about 14 s simulated), everything included.
+(moderate speed and force, about 14 s simulated), everything included. ``collect_45_wall_s`` is
+the wall time of one whole ``collect`` of the 45 demonstrations (process pool over the cores,
+files written), measured once.
 
 Each figure is the median of ``repeats`` timed runs after one warm-up. All start from the same
 pose (the free-motion pose of ``teleop``) so raw and controlled physics do comparable work.
@@ -77,6 +79,16 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
         # One moderate/moderate wiping trial: operator, controller, contact, friction and ink.
         return run_episode(0.5, 0.5, seed=0).time[-1] + single.config.dt
 
+    def collect_all() -> float:
+        import tempfile
+
+        from .collect import collect
+
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            collect(tmp, demos_per_condition=5, seed=0, progress=False)
+            return time.perf_counter() - start
+
     raw_rate = _median_rate(raw, repeats)
     ctrl_rate = _median_rate(controlled, repeats)
     return {
@@ -87,6 +99,7 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
         "batched_env_steps_per_s": _median_rate(batch, repeats),
         "batched_n_envs": n_batched,
         "episode_real_time_factor": _median_rate(episode, repeats),
+        "collect_45_wall_s": collect_all(),
         "steps_per_run": steps,
         "repeats": repeats,
         "mujoco": mujoco.__version__,

@@ -1,4 +1,4 @@
-"""The ``bimode-edu`` command: ``teleop`` (the main job for now), ``wipe`` and ``bench``."""
+"""The ``bimode-edu`` command: ``teleop``, ``wipe``, ``collect`` and ``bench``."""
 
 from __future__ import annotations
 
@@ -121,6 +121,27 @@ def _wipe(args: argparse.Namespace) -> int:
     return 0
 
 
+def _collect(args: argparse.Namespace) -> int:
+    from .collect import collect
+    from .settings import quick_mode
+
+    n = 1 if (args.quick or quick_mode()) and args.demos_per_condition is None else (
+        args.demos_per_condition or 5)  # fmt: skip
+    start = time.perf_counter()
+    manifest = collect(args.out, demos_per_condition=n, seed=args.seed, jobs=args.jobs,
+                       progress=not args.no_progress)  # fmt: skip
+    info = json.loads(manifest.read_text())
+    lines = json.loads((manifest.parent / "reference.json").read_text())["lines"]
+    t, p = lines["temporal"], lines["physical"]
+    print(
+        f"{len(info['episodes'])} demonstrations, {info['total_bytes'] / 1e6:.1f} MB in "
+        f"{manifest.parent}/ ({time.perf_counter() - start:.1f} s)"
+    )
+    print(f"temporal reference: a = {t['a']:.3f} s, b = {t['b']:.3f} s, R = {t['R']:.3f} s")
+    print(f"physical reference: a = {p['a']:.3f} Nm, b = {p['b']:.3f} Nm, R = {p['R']:.3f} Nm")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
@@ -154,6 +175,17 @@ def build_parser() -> argparse.ArgumentParser:
     wipe.add_argument("--out", default="out/wipe", help="output folder (default out/wipe)")
     wipe.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     wipe.set_defaults(func=_wipe)
+    coll = sub.add_parser(
+        "collect", help="the 45 demonstrations (HDF5 per episode), manifest and reference lines"
+    )
+    coll.add_argument("--out", default="out/demos", help="dataset folder (default out/demos)")
+    coll.add_argument("--demos-per-condition", type=int, default=None,
+                      help="trials per condition (default 5; 1 with --quick)")  # fmt: skip
+    coll.add_argument("--seed", type=int, default=0, help="collection seed (default 0)")
+    coll.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
+    coll.add_argument("--quick", action="store_true", help="one trial per condition")
+    coll.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    coll.set_defaults(func=_collect)
     bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--steps", type=int, default=4000, help="ticks per timed run (default 4000)")

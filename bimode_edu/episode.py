@@ -136,7 +136,7 @@ def run_episodes(
         n_ticks * sim.config.dt, operator, fps=fps, progress=progress, on_tick=probe,
         on_frame=frame, desc=f"{len(plans)} trial{'s' * (len(plans) > 1)}",
     )  # fmt: skip
-    inks = np.asarray(ink_frames)
+    inks = np.asarray(ink_frames, dtype=bool).reshape(len(ink_frames), len(plans), len(ink.dots))
     episodes = []
     for e, plan in enumerate(plans):
         n = int(round(plan.duration / sim.config.dt))

@@ -165,3 +165,141 @@ def summarise_levels(rows: list[dict]) -> dict[str, dict[float, dict[str, float]
             for v in np.unique(x)
         }
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# Reference lines and directive-following errors (paper, "Evaluation Metrics", Eq. (MDE))
+# --------------------------------------------------------------------------------------------
+#: Column layout of a recorded state (T, 15): angle, velocity, torque of Joint1..Joint5.
+JOINT1_ANGLE, JOINT23_TORQUE = 0, slice(11, 13)
+
+
+def state_features(time: np.ndarray, follower: np.ndarray, n: int = N_STROKES) -> dict[str, float]:
+    """Stroke count and both features of one trial from the follower's recorded state (T, 15)."""
+    follower = np.asarray(follower)
+    if follower.ndim != 2 or follower.shape[1] != 15:
+        raise ValueError(f"follower state has shape {follower.shape}: expected (T, 15)")
+    strokes = detect_strokes(time, follower[:, JOINT1_ANGLE])
+    return {
+        "strokes": strokes.count,
+        "temporal": temporal_feature(strokes, n),
+        "physical": physical_feature(time, follower[:, JOINT23_TORQUE], strokes, n),
+    }
+
+
+@dataclass(frozen=True)
+class Line:
+    """y = slope x + intercept through the group means of one feature; ``spread`` is R."""
+
+    slope: float
+    intercept: float
+    levels: tuple[float, ...]  # commanded levels x
+    means: tuple[float, ...]  # group mean of the feature at each level
+    spread: float  # R: range (max - min) of the individual trials' features, all levels pooled
+    n: tuple[int, ...]  # trials per level
+
+    def __call__(self, x):
+        return self.slope * np.asarray(x) + self.intercept
+
+    def to_dict(self) -> dict:
+        return {"a": self.slope, "b": self.intercept, "R": self.spread, "levels": list(self.levels),
+                "means": list(self.means), "n": list(self.n)}  # fmt: skip
+
+
+def fit_line(levels: np.ndarray, features: np.ndarray) -> Line:
+    """Group trials by commanded level, fit a line to the group means by unweighted least squares.
+
+    ``levels`` and ``features`` are (N,) per trial. Trials whose feature is NaN (fewer than three
+    strokes) are left out of the means and of R, and counted in ``n`` only if they have one.
+    """
+    x = np.asarray(levels, dtype=float)
+    y = np.asarray(features, dtype=float)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"levels {x.shape} and features {y.shape}: expected two (N,) arrays")
+    ok = np.isfinite(y)
+    groups = np.unique(x)
+    if len(groups) < 2:
+        raise ValueError(f"levels {groups.tolist()}: a line needs at least two commanded levels")
+    means = np.array([y[ok & (x == v)].mean() if np.any(ok & (x == v)) else np.nan for v in groups])
+    if not np.isfinite(means).all():
+        raise ValueError(f"no valid trial at level(s) {groups[~np.isfinite(means)].tolist()}")
+    slope, intercept = np.polyfit(groups, means, 1)
+    return Line(
+        slope=float(slope),
+        intercept=float(intercept),
+        levels=tuple(float(v) for v in groups),
+        means=tuple(float(m) for m in means),
+        spread=float(np.ptp(y[ok])),
+        n=tuple(int(np.sum(ok & (x == v))) for v in groups),
+    )
+
+
+def mde(a, b, c, d, spread):
+    """The paper's MDE: sqrt(((a - c) / R)^2 + ((b - d) / R)^2), elementwise over arrays.
+
+    (a, b): reference slope and intercept from the demonstrations; (c, d): the evaluated line;
+    ``spread`` R: range of the individual reference features (same unit as b and d).
+    """
+    a, b, c, d, r = (np.asarray(v, dtype=float) for v in (a, b, c, d, spread))
+    if np.any(r <= 0):
+        raise ValueError(f"R = {spread!r}: expected a positive range")
+    return np.sqrt(((a - c) / r) ** 2 + ((b - d) / r) ** 2)
+
+
+def mde_terms_original(a, b, c, d) -> tuple[np.ndarray, np.ndarray]:
+    """The two terms of the original MDE (Oishi et al.): |a - c| / |a| and |b - d| / |b|.
+
+    Ill-conditioned when the reference intercept b is near zero (the weakest force level is
+    contact barely maintained), where the second term dominates whatever the slope does.
+    """
+    a, b, c, d = (np.asarray(v, dtype=float) for v in (a, b, c, d))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.abs(a - c) / np.abs(a), np.abs(b - d) / np.abs(b)
+
+
+def mde_original(a, b, c, d):
+    """The original MDE: sqrt(((a - c) / a)^2 + ((b - d) / b)^2), elementwise over arrays."""
+    slope_term, intercept_term = mde_terms_original(a, b, c, d)
+    return np.sqrt(slope_term**2 + intercept_term**2)
+
+
+def slope_ratio(a, c):
+    """c / a: 1 when the evaluated motion spans the demonstrated range, 0 when ignored."""
+    a, c = np.asarray(a, dtype=float), np.asarray(c, dtype=float)
+    if np.any(a == 0):
+        raise ValueError("reference slope a = 0: the slope ratio is undefined")
+    return c / a
+
+
+def compare_lines(reference: Line, evaluated: Line) -> dict[str, float]:
+    """MDE (R-normalised and original, with its two terms) and slope ratio of one axis."""
+    a, b, c, d = reference.slope, reference.intercept, evaluated.slope, evaluated.intercept
+    slope_term, intercept_term = mde_terms_original(a, b, c, d)
+    return {
+        "mde": float(mde(a, b, c, d, reference.spread)),
+        "mde_original": float(mde_original(a, b, c, d)),
+        "mde_original_slope_term": float(slope_term),
+        "mde_original_intercept_term": float(intercept_term),
+        "slope_ratio": float(slope_ratio(a, c)),
+    }
+
+
+def task_success(stroke_counts, n: int = N_STROKES) -> np.ndarray:
+    """Per trial: were all ``n`` strokes completed? (The paper's success criterion.)"""
+    return np.asarray(stroke_counts) >= n
+
+
+def task_success_rate(stroke_counts, n: int = N_STROKES) -> float:
+    """TSR: the share of trials that completed all ``n`` strokes."""
+    counts = np.asarray(stroke_counts)
+    if counts.size == 0:
+        raise ValueError("no trials: the success rate is undefined")
+    return float(np.mean(task_success(counts, n)))
+
+
+def reference_lines(rows: list[dict]) -> dict[str, Line]:
+    """The two lines of a set of trials: temporal by y_temp, physical by y_phys (other pooled)."""
+    lines = {}
+    for feature, label in (("temporal", "y_temp"), ("physical", "y_phys")):
+        lines[feature] = fit_line([r[label] for r in rows], [r[feature] for r in rows])
+    return lines

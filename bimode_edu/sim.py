@@ -248,7 +248,8 @@ class BilateralSim:
         rec = {k: np.empty(shape) for k in ("theta", "velocity", "tau", "tau_ref", "theta_true")}
         hand_log = np.zeros((n_ticks, self.n_envs, N_JOINTS))
         contact = np.zeros((n_ticks, self.n_envs, N_JOINTS)) if contact_truth else None
-        frame_every = max(1, int(round(1.0 / (fps * self.config.dt))))
+        # fps <= 0: only the first frame (when only the data is kept, e.g. for a dataset).
+        frame_every = max(1, int(round(1.0 / (fps * self.config.dt)))) if fps > 0 else n_ticks + 1
         frames, frame_time = [], []
         ctrl = self.controller
         time = (self.tick + np.arange(n_ticks)) * self.config.dt
@@ -278,8 +279,8 @@ class BilateralSim:
             time=time,
             hand=hand_log,
             contact=contact,
-            frames=np.asarray(frames),
-            frame_time=np.asarray(frame_time),
+            frames=np.asarray(frames).reshape(len(frames), self.n_envs, self.model.nq),
+            frame_time=np.asarray(frame_time, dtype=float),
             config=self.config,
             **rec,
         )

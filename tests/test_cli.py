@@ -17,6 +17,7 @@ BENCH_KEYS = {
     "real_time_factor",
     "batched_env_steps_per_s",
     "episode_real_time_factor",
+    "collect_45_wall_s",
 }
 
 

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from bimode_edu.metrics import (
+    compare_lines,
     detect_strokes,
+    fit_line,
+    mde,
+    mde_original,
+    mde_terms_original,
+    slope_ratio,
+    task_success_rate,
     physical_feature,
     summarise_levels,
     temporal_feature,
@@ -93,3 +100,63 @@ def test_summary_groups_each_feature_by_its_own_directive():
     assert table["temporal"][0.5] == {"mean": 4.0, "std": 0.0, "n": 3}
     assert table["physical"][1.0]["mean"] == pytest.approx(0.7 + 0.05)
     assert table["physical"][1.0]["std"] == pytest.approx(np.std([0.7, 0.75, 0.8]))
+
+
+# ---------------------------------------------------------------- lines, MDE and slope ratio
+
+
+def test_mde_is_zero_for_identical_lines():
+    assert mde(-4.0, 6.0, -4.0, 6.0, 4.6) == 0.0
+    assert mde_original(0.68, 0.024, 0.68, 0.024) == 0.0
+
+
+def test_mde_hand_computed():
+    # Temporal-like: a = -4, b = 6 (s); evaluated c = -3, d = 6.5; R = 4 s.
+    assert mde(-4.0, 6.0, -3.0, 6.5, 4.0) == pytest.approx(np.sqrt(0.25**2 + 0.125**2))
+    assert mde_original(-4.0, 6.0, -3.0, 6.5) == pytest.approx(np.sqrt(0.25**2 + (0.5 / 6) ** 2))
+    # Physical-like, intercept near zero: the original form is dominated by the intercept term.
+    slope_term, intercept_term = mde_terms_original(0.679, 0.024, 0.657, 0.045)
+    assert slope_term == pytest.approx(0.022 / 0.679)
+    assert intercept_term == pytest.approx(0.021 / 0.024)
+    assert intercept_term > 20 * slope_term
+    assert mde(0.679, 0.024, 0.657, 0.045, 0.830) == pytest.approx(np.hypot(0.022, 0.021) / 0.83)
+
+
+def test_mde_is_vectorised_and_rejects_a_bad_range():
+    c = np.array([-4.0, -3.0, -2.0])
+    out = mde(-4.0, 6.0, c, 6.0, 2.0)
+    assert out == pytest.approx([0.0, 0.5, 1.0])
+    with pytest.raises(ValueError, match="R = 0"):
+        mde(1.0, 0.0, 1.0, 0.0, 0.0)
+
+
+def test_slope_ratio():
+    assert slope_ratio(0.68, 0.34) == pytest.approx(0.5)
+    assert slope_ratio(-4.0, -4.4) == pytest.approx(1.1)
+    with pytest.raises(ValueError, match="a = 0"):
+        slope_ratio(0.0, 1.0)
+
+
+def test_line_through_group_means_and_the_range_of_individual_trials():
+    x = np.repeat([0.0, 0.5, 1.0], 3)
+    y = np.array([5.8, 6.0, 6.2, 4.0, 4.1, 3.9, 1.7, 2.0, 2.3])  # means 6, 4, 2
+    line = fit_line(x, y)
+    assert (line.slope, line.intercept) == pytest.approx((-4.0, 6.0))
+    assert line.spread == pytest.approx(6.2 - 1.7)
+    assert line.n == (3, 3, 3) and line(0.25) == pytest.approx(5.0)
+    # A trial without three strokes (NaN) counts in neither the mean nor R.
+    y2 = y.copy()
+    y2[0] = np.nan
+    assert fit_line(x, y2).n == (2, 3, 3) and fit_line(x, y2).means[0] == pytest.approx(6.1)
+    with pytest.raises(ValueError, match="at least two commanded levels"):
+        fit_line(np.zeros(3), np.ones(3))
+    evaluated = fit_line(x, 0.5 * (y - 6.0) + 6.0)  # half the demonstrated slope
+    result = compare_lines(line, evaluated)
+    assert result["slope_ratio"] == pytest.approx(0.5)
+    assert result["mde"] == pytest.approx(2.0 / line.spread)
+
+
+def test_task_success_rate():
+    assert task_success_rate([3, 3, 4, 2]) == 0.75
+    with pytest.raises(ValueError, match="no trials"):
+        task_success_rate([])

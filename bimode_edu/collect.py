@@ -1,0 +1,255 @@
+"""Collecting the demonstrations: 9 conditions x n trials, stepped side by side, resumable.
+
+``collect(out)`` writes into ``out``:
+
+* ``plan.json`` first: the dataset key and every planned trial (name, directives, seed), so that a
+  second run into the same folder knows what it is finishing (or refuses a different dataset);
+* ``episode_XXX.hdf5``, one per trial (layout in :mod:`bimode_edu.storage`), each written
+  atomically as soon as its batch is done: a killed run loses at most the batches in flight;
+* ``manifest.json`` last: labels, seeds, file sizes and SHA-256, the configuration hash, the
+  package version and git commit; a folder without it is an unfinished collection;
+* ``reference.json``: per-trial features and the reference lines (a, b, R) of both axes.
+
+Each condition's trials run as one batch (one batched controller call per tick); batches run in a
+process pool over the CPU cores. A trial is bit-identical whether it runs alone or in a batch, so
+a resumed collection equals an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from datetime import datetime, timezone
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from .files import provenance, sha256_file, write_json
+
+MANIFEST_FORMAT = "bimode-edu-dataset/1"
+LEVELS = (0.0, 0.5, 1.0)
+
+
+def config_hash() -> str:
+    """Hash of everything that shapes a demonstration: controller, operator, task and the MJCF."""
+    from . import demonstrator, storage, whiteboard
+    from .bilateral import BilateralConfig
+    from .robot import asset_path
+
+    def constants(module) -> dict:
+        return {k: _plain(v) for k, v in vars(module).items() if k.isupper()}
+
+    config = asdict(BilateralConfig())
+    blob = {
+        "episode_format": storage.FORMAT,
+        "controller": {k: _plain(v) for k, v in config.items() if not k.startswith("_")},
+        "operator": constants(demonstrator),
+        "task": constants(whiteboard),
+        "assets": {
+            name: hashlib.sha256(asset_path(name).read_bytes()).hexdigest()
+            for name in ("omx_arm.xml", "cleaner.xml", "wiping_scene.xml")
+        },
+    }
+    text = json.dumps(blob, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+def trial_seed(base_seed: int, condition: int, repetition: int) -> int:
+    """The operator seed of one trial, derived from the collection's seed (SeedSequence)."""
+    return int(np.random.SeedSequence([base_seed, condition, repetition]).generate_state(1)[0])
+
+
+@dataclass(frozen=True)
+class CollectPlan:
+    """What a collection holds: ``demos_per_condition`` trials of each of the 9 conditions."""
+
+    demos_per_condition: int = 5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        n, s = self.demos_per_condition, self.seed
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 100:
+            raise ValueError(f"demos_per_condition = {n!r}: expected an integer in 1..100")
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
+            raise ValueError(f"seed = {s!r}: expected a non-negative integer")
+
+    def trials(self) -> list[dict]:
+        """Every trial in collection order: condition-major (speed, then force), then repetition."""
+        out = []
+        conditions = [(yt, yp) for yt in LEVELS for yp in LEVELS]
+        for c, (yt, yp) in enumerate(conditions):
+            for r in range(self.demos_per_condition):
+                i = len(out)
+                out.append({"file": f"episode_{i:03d}.hdf5", "y_temp": yt, "y_phys": yp,
+                            "seed": trial_seed(self.seed, c, r), "condition": c,
+                            "repetition": r})  # fmt: skip
+        return out
+
+    def key(self) -> str:
+        """The dataset's identity: configuration hash plus this plan (names the cache folder)."""
+        text = json.dumps(
+            {"config": config_hash(), "n": self.demos_per_condition, "seed": self.seed},
+            sort_keys=True,
+        )
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _run_batch(trials: list[dict], out: str, chash: str) -> list[dict]:
+    """Worker: simulate one batch side by side, write each episode file, return their entries."""
+    from .episode import run_episodes
+    from .storage import write_episode
+
+    episodes = run_episodes([(t["y_temp"], t["y_phys"], t["seed"]) for t in trials], fps=0.0)
+    entries = []
+    for t, ep in zip(trials, episodes, strict=True):
+        path = write_episode(Path(out) / t["file"], ep, chash)
+        entries.append({**t, "samples": len(ep.time), "bytes": path.stat().st_size,
+                        "sha256": sha256_file(path)})  # fmt: skip
+    return entries
+
+
+def _finished(path: Path, trial: dict, chash: str) -> dict | None:
+    """The manifest entry of an episode file already on disk, if it is complete and this trial's."""
+    from .storage import EpisodeFileError, read_episode
+
+    if not path.is_file():
+        return None
+    try:
+        ep = read_episode(path)
+    except EpisodeFileError:
+        return None  # half-written by an older version or damaged: redo it
+    if (ep.y_temp, ep.y_phys, ep.seed, ep.config_hash) != (
+        trial["y_temp"], trial["y_phys"], trial["seed"], chash
+    ):  # fmt: skip
+        return None
+    return {
+        **trial,
+        "samples": len(ep.time),
+        "bytes": path.stat().st_size,
+        "sha256": sha256_file(path),
+    }
+
+
+def collect(
+    out: str | os.PathLike,
+    demos_per_condition: int = 5,
+    seed: int = 0,
+    jobs: int | None = None,
+    progress: bool = True,
+) -> Path:
+    """Collect (or finish collecting) the dataset in ``out``; returns the manifest's path.
+
+    ``jobs`` worker processes (default: the CPU count, at most one per condition); ``jobs=1``
+    runs in this process. Raises ``ValueError`` if ``out`` holds a different dataset.
+    """
+    plan = CollectPlan(demos_per_condition, seed)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    key, chash, trials = plan.key(), config_hash(), plan.trials()
+    plan_path = out / "plan.json"
+    if plan_path.exists():
+        old = json.loads(plan_path.read_text())
+        if old.get("dataset_key") != key:
+            raise ValueError(
+                f"{out} holds another dataset (key {old.get('dataset_key')}, this one {key}): "
+                "choose another --out or empty that folder"
+            )
+    else:
+        write_json(plan_path, {"dataset_key": key, "config_hash": chash, "trials": trials,
+                               **asdict(plan)})  # fmt: skip
+    for stale in out.glob(".episode_*.tmp"):  # left by a killed worker mid-write
+        stale.unlink(missing_ok=True)
+    start = time.perf_counter()
+    done = {}
+    for t in trials:
+        entry = _finished(out / t["file"], t, chash)
+        if entry is not None:
+            done[t["file"]] = entry
+    todo = [t for t in trials if t["file"] not in done]
+    batches = [[t for t in todo if t["condition"] == c] for c in range(len(LEVELS) ** 2)]
+    batches = [b for b in batches if b]
+    bar = tqdm(total=len(trials), initial=len(done), disable=not progress, unit="demo",
+               desc="collecting")  # fmt: skip
+    try:
+        if batches:
+            jobs = min(jobs or os.cpu_count() or 1, len(batches))
+            if jobs <= 1:
+                for batch in batches:
+                    for entry in _run_batch(batch, str(out), chash):
+                        done[entry["file"]] = entry
+                    bar.update(len(batch))
+            else:
+                with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+                    futures = [pool.submit(_run_batch, b, str(out), chash) for b in batches]
+                    for future in as_completed(futures):
+                        entries = future.result()
+                        for entry in entries:
+                            done[entry["file"]] = entry
+                        bar.update(len(entries))
+    finally:
+        bar.close()
+    entries = [done[t["file"]] for t in trials]
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "dataset_key": key,
+        "config_hash": chash,
+        **asdict(plan),
+        "levels": list(LEVELS),
+        "rate_hz": 1000,
+        "episodes": entries,
+        "total_bytes": sum(e["bytes"] for e in entries),
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "wall_s_this_run": time.perf_counter() - start,
+        **provenance(),
+    }
+    write_reference(out, entries)
+    return write_json(out / "manifest.json", manifest)
+
+
+def write_reference(out: Path, entries: list[dict]) -> Path:
+    """``reference.json``: every trial's features and the demonstrations' two reference lines."""
+    from .metrics import reference_lines, state_features
+    from .storage import read_episode
+
+    rows = []
+    for e in entries:
+        ep = read_episode(out / e["file"])
+        rows.append({"file": e["file"], "y_temp": ep.y_temp, "y_phys": ep.y_phys,
+                     "seed": ep.seed, **state_features(ep.time, ep.follower)})  # fmt: skip
+    lines = reference_lines(rows)
+    return write_json(out / "reference.json", {
+        "trials": rows,
+        "lines": {k: v.to_dict() for k, v in lines.items()},
+        "paper": {"temporal": {"R": 4.643}, "physical": {"a": 0.679, "b": 0.024, "R": 0.830}},
+    })  # fmt: skip
+
+
+def cache_root() -> Path:
+    """Where datasets are cached: ``$BIMODE_EDU_CACHE`` or ``~/.cache/bimode-edu``."""
+    return Path(os.environ.get("BIMODE_EDU_CACHE", Path.home() / ".cache" / "bimode-edu"))
+
+
+def ensure_dataset(
+    demos_per_condition: int = 5, seed: int = 0, progress: bool = True, jobs: int | None = None
+) -> Path:
+    """The folder of the dataset for this plan, collected (or finished) if not complete yet."""
+    plan = CollectPlan(demos_per_condition, seed)
+    folder = cache_root() / "datasets" / plan.key()
+    manifest = folder / "manifest.json"
+    if not manifest.is_file():
+        collect(folder, demos_per_condition, seed, jobs=jobs, progress=progress)
+    return folder

@@ -1,0 +1,248 @@
+"""The demonstration dataset: loading and checking it, 1 kHz -> 100 Hz, normalisation, ACT samples.
+
+* :func:`load_dataset` reads ``manifest.json`` and every episode it lists, checking each file's size
+  and SHA-256 against the manifest; a missing, extra, truncated or corrupt file raises an error
+  naming it. Nothing is ever skipped silently.
+* :func:`downsample` takes 1 kHz signals to 100 Hz (the policy's rate) through an anti-aliasing
+  low-pass first: a zero-phase windowed-sinc FIR (Hamming, 121 taps, cutoff 35 Hz, about -50 dB
+  from 48 Hz on), then every 10th sample. Plain decimation would fold the observer velocity's and
+  the RFOB torque's encoder flicker (hundreds of Hz) into the band the policy sees.
+* :class:`Normalizer` holds per-dimension mean and std from the training episodes (std floored at
+  1e-2), stored with every checkpoint.
+* :class:`ChunkDataset` yields ACT-style samples: the follower's state at step t (15,), the
+  leader's next k states t+1..t+k (k, 15) with a padding mask past the episode's end, and labels.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .collect import MANIFEST_FORMAT
+from .files import sha256_file
+from .storage import EpisodeData, EpisodeFileError, read_episode
+
+#: The policy's rate and the resampling filter.
+POLICY_RATE_HZ = 100
+FIR_TAPS = 121
+FIR_CUTOFF_HZ = 35.0
+#: Floor of the normalisation std (DESIGN 6): a nearly constant dimension is not blown up.
+STD_FLOOR = 1e-2
+
+
+class DatasetError(ValueError):
+    """The dataset folder does not hold what its manifest says."""
+
+
+@dataclass
+class Demonstrations:
+    """A checked dataset: its manifest and its episodes (1 kHz), in manifest order."""
+
+    root: Path
+    manifest: dict
+    episodes: list[EpisodeData]
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    @property
+    def labels(self) -> np.ndarray:
+        """(N, 2) directives (y_temp, y_phys) per episode."""
+        return np.array([e.labels for e in self.episodes])
+
+    def split(self, val_per_condition: int = 1, seed: int = 0) -> tuple[list[int], list[int]]:
+        """Train / validation episode indices, ``val_per_condition`` held out of each condition."""
+        labels = [tuple(x) for x in self.labels]
+        rng = np.random.default_rng(seed)
+        train, val = [], []
+        for cond in sorted(set(labels)):
+            idx = [i for i, lab in enumerate(labels) if lab == cond]
+            if val_per_condition >= len(idx):
+                raise ValueError(
+                    f"val_per_condition = {val_per_condition}: condition {cond} has only "
+                    f"{len(idx)} episodes, at least one must stay for training"
+                )
+            held = set(rng.choice(idx, size=val_per_condition, replace=False).tolist())
+            train += [i for i in idx if i not in held]
+            val += sorted(held)
+        return sorted(train), sorted(val)
+
+
+def load_dataset(root: str | os.PathLike) -> Demonstrations:
+    """Load every episode of the dataset in ``root`` after checking it against its manifest."""
+    root = Path(root)
+    manifest_path = root / "manifest.json"
+    if not manifest_path.is_file():
+        hint = " (plan.json is there: an unfinished collection; run collect again)" if (
+            root / "plan.json").is_file() else ""  # fmt: skip
+        raise DatasetError(f"{manifest_path}: no manifest{hint}")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except json.JSONDecodeError as err:
+        raise DatasetError(f"{manifest_path}: not valid JSON ({err})") from err
+    if manifest.get("format") != MANIFEST_FORMAT:
+        raise DatasetError(f"{manifest_path}: format {manifest.get('format')!r}, "
+                           f"expected {MANIFEST_FORMAT!r}")  # fmt: skip
+    listed = [e["file"] for e in manifest.get("episodes", [])]
+    if not listed:
+        raise DatasetError(f"{manifest_path}: lists no episodes")
+    on_disk = {p.name for p in root.glob("episode_*.hdf5")}
+    extra = sorted(on_disk - set(listed))
+    if extra:
+        raise DatasetError(f"{root / extra[0]}: episode file not in the manifest")
+    episodes = []
+    for entry in manifest["episodes"]:
+        path = root / entry["file"]
+        if not path.is_file():
+            raise DatasetError(f"{path}: listed in the manifest but missing")
+        if path.stat().st_size != entry["bytes"] or sha256_file(path) != entry["sha256"]:
+            raise DatasetError(f"{path}: size or SHA-256 differs from the manifest (changed or "
+                               "truncated since it was collected)")  # fmt: skip
+        try:
+            ep = read_episode(path)
+        except EpisodeFileError as err:
+            raise DatasetError(str(err)) from err
+        if (ep.y_temp, ep.y_phys, ep.seed) != (entry["y_temp"], entry["y_phys"], entry["seed"]):
+            raise DatasetError(f"{path}: labels or seed differ from the manifest")
+        if ep.config_hash != manifest["config_hash"]:
+            raise DatasetError(f"{path}: configuration {ep.config_hash}, manifest "
+                               f"{manifest['config_hash']}")  # fmt: skip
+        episodes.append(ep)
+    return Demonstrations(root, manifest, episodes)
+
+
+def lowpass_taps(rate_hz: float = 1000.0, cutoff_hz: float = FIR_CUTOFF_HZ,
+                 taps: int = FIR_TAPS) -> np.ndarray:  # fmt: skip
+    """Hamming-windowed sinc low-pass (unit DC gain), ``taps`` odd so that it is zero-phase."""
+    if taps % 2 == 0 or not 0 < cutoff_hz < rate_hz / 2:
+        raise ValueError(f"taps = {taps}, cutoff = {cutoff_hz} Hz: expected odd taps and "
+                         f"0 < cutoff < {rate_hz / 2} Hz")  # fmt: skip
+    n = np.arange(taps) - (taps - 1) / 2
+    h = np.sinc(2 * cutoff_hz / rate_hz * n) * np.hamming(taps)
+    return h / h.sum()
+
+
+def downsample(x: np.ndarray, factor: int = 10, rate_hz: float = 1000.0) -> np.ndarray:
+    """Anti-aliased decimation along axis 0: zero-phase FIR low-pass, then every ``factor``-th
+    sample starting with the first. (T, ...) -> (ceil(T / factor), ...)."""
+    x = np.asarray(x, dtype=float)
+    h = lowpass_taps(rate_hz, min(FIR_CUTOFF_HZ, 0.7 * rate_hz / (2 * factor)))
+    half = len(h) // 2
+    flat = x.reshape(len(x), -1)
+    padded = np.pad(flat, ((half, half), (0, 0)), mode="edge")  # hold the ends: no fake transient
+    out = np.empty((len(range(0, len(x), factor)), flat.shape[1]))
+    for j in range(flat.shape[1]):
+        out[:, j] = np.convolve(padded[:, j], h, mode="valid")[::factor]
+    return out.reshape(len(out), *x.shape[1:])
+
+
+def at_policy_rate(ep: EpisodeData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(time (T',), follower (T', 15), leader (T', 15)) of one episode at 100 Hz."""
+    rate = 1.0 / ep.dt
+    factor = int(round(rate / POLICY_RATE_HZ))
+    return (
+        ep.time[::factor],
+        downsample(ep.follower, factor, rate),
+        downsample(ep.leader, factor, rate),
+    )
+
+
+@dataclass
+class Normalizer:
+    """Per-dimension mean and std (floored) of the follower state and the leader action."""
+
+    state_mean: np.ndarray  # (15,)
+    state_std: np.ndarray  # (15,)
+    action_mean: np.ndarray  # (15,)
+    action_std: np.ndarray  # (15,)
+
+    @classmethod
+    def fit(cls, states: list[np.ndarray], actions: list[np.ndarray]) -> Normalizer:
+        s, a = np.concatenate(states), np.concatenate(actions)
+        return cls(s.mean(0), np.maximum(s.std(0), STD_FLOOR), a.mean(0),
+                   np.maximum(a.std(0), STD_FLOOR))  # fmt: skip
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {k: np.asarray(v).tolist() for k, v in vars(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Normalizer:
+        arrays = {k: np.asarray(d[k], dtype=float) for k in
+                  ("state_mean", "state_std", "action_mean", "action_std")}  # fmt: skip
+        for k, v in arrays.items():
+            if v.shape != (15,) or not np.isfinite(v).all():
+                raise ValueError(f"normaliser {k} has shape {v.shape}: expected 15 finite values")
+        if (arrays["state_std"] <= 0).any() or (arrays["action_std"] <= 0).any():
+            raise ValueError("normaliser std must be positive")
+        return cls(**arrays)
+
+    def state(self, x):
+        return (x - self.state_mean) / self.state_std
+
+    def action(self, x):
+        return (x - self.action_mean) / self.action_std
+
+    def unaction(self, x):
+        return x * self.action_std + self.action_mean
+
+
+class ChunkDataset(torch.utils.data.Dataset):
+    """ACT samples from 100 Hz episodes; every array is prepared once, as float32 tensors.
+
+    Item i: ``state`` (15,) follower at step t, ``actions`` (k, 15) leader at t+1..t+k (padded
+    with the last step past the end), ``pad`` (k,) True where padded, ``labels`` (2,), ``episode``.
+    :meth:`batch` gathers many items at once by tensor indexing (no per-sample Python).
+    """
+
+    def __init__(self, demos: Demonstrations, indices: list[int], chunk: int,
+                 normalizer: Normalizer) -> None:  # fmt: skip
+        if chunk < 1:
+            raise ValueError(f"chunk = {chunk}: expected a positive number of steps")
+        self.chunk, self.normalizer = chunk, normalizer
+        states, actions, labels, owner, steps = [], [], [], [], []
+        for i in indices:
+            _, follower, leader = at_policy_rate(demos.episodes[i])
+            n = len(follower)
+            states.append(normalizer.state(follower))
+            # Leader padded with its last state, k steps beyond the end.
+            actions.append(
+                normalizer.action(np.concatenate([leader, np.repeat(leader[-1:], chunk, 0)]))
+            )
+            labels.append(demos.episodes[i].labels)
+            owner.append(np.full(n, len(owner)))
+            steps.append(np.arange(n))
+        self._lengths = torch.tensor([len(s) for s in states])
+        offsets = np.concatenate([[0], np.cumsum([len(a) for a in actions])[:-1]])
+        self._state = torch.tensor(np.concatenate(states), dtype=torch.float32)
+        self._action = torch.tensor(np.concatenate(actions), dtype=torch.float32)
+        self._labels = torch.tensor(np.array(labels), dtype=torch.float32)
+        self._owner = torch.tensor(np.concatenate(owner))
+        self._step = torch.tensor(np.concatenate(steps))
+        self._offset = torch.tensor(offsets)
+        self.episode_indices = list(indices)
+
+    def __len__(self) -> int:
+        return len(self._state)
+
+    def batch(self, idx: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Items ``idx`` (B,): state (B, 15), actions (B, k, 15), pad (B, k), labels (B, 2)."""
+        idx = torch.as_tensor(idx, dtype=torch.long)
+        owner, step = self._owner[idx], self._step[idx]
+        ahead = step[:, None] + 1 + torch.arange(self.chunk)  # (B, k) steps t+1..t+k
+        rows = self._offset[owner][:, None] + ahead
+        return {
+            "state": self._state[idx],
+            "actions": self._action[rows],
+            "pad": ahead >= self._lengths[owner][:, None],
+            "labels": self._labels[owner],
+            "episode": owner,
+        }
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        item = self.batch(torch.tensor([i]))
+        return {k: v[0] for k, v in item.items()}
