@@ -12,10 +12,10 @@ from bimode_edu.metrics import (
     mde,
     mde_original,
     mde_terms_original,
-    slope_ratio,
-    task_success_rate,
     physical_feature,
+    slope_ratio,
     summarise_levels,
+    task_success_rate,
     temporal_feature,
 )
 
