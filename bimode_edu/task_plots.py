@@ -215,3 +215,98 @@ def plot_level_summary(features: Sequence[dict]):
     axes[1].set_title("median Joint2/3 torque (pooled over speed)")
     fig.tight_layout()
     return fig
+
+
+def plot_demonstration_profiles(demos, span: float = 8.0):
+    """All demonstrations (100 Hz): Joint1 angle by speed level, Joint2/3 torque by force level.
+
+    ``demos`` is a :class:`~bimode_edu.dataset.Demonstrations`. In this task Joint2-4 hold one
+    posture along the arc, so the angle that tells the speeds apart is Joint1's.
+    """
+    from .dataset import at_policy_rate
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    seen: set = set()
+    for ep in demos.episodes:
+        t, follower, _ = at_policy_rate(ep)
+        t = t - ep.stroke_times[0]
+        m = t <= span
+        y_t, y_p = ep.labels
+        axes[0].plot(t[m], follower[m, 0], color=level_colour(y_t), lw=0.8, alpha=0.7,
+                     label=None if ("t", y_t) in seen else SPEED_NAMES.get(y_t))  # fmt: skip
+        for ax, col in ((axes[1], 11), (axes[2], 12)):
+            ax.plot(t[m], follower[m, col], color=level_colour(y_p), lw=0.8, alpha=0.7,
+                    label=None if ("p", y_p) in seen else FORCE_NAMES.get(y_p))  # fmt: skip
+        seen |= {("t", y_t), ("p", y_p)}
+    axes[0].set_title("Joint1 angle by commanded speed")
+    axes[0].set_ylabel("follower angle (rad)")
+    axes[1].set_title("Joint2 torque by commanded force")
+    axes[2].set_title("Joint3 torque by commanded force")
+    axes[1].set_ylabel("follower RFOB torque (Nm)")
+    for ax in axes:
+        ax.set_xlabel("time since the first stroke began (s)")
+        ax.legend(fontsize=7, loc="upper right")
+    fig.suptitle(f"The {len(demos)} demonstrations at 100 Hz (the policy's view)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_downsampling(ep, length: float = 0.3, velocity_joint: int = 0, torque_joint: int = 1):
+    """A stretch of one demonstration mid-stroke: the 1 kHz observer velocity and RFOB torque, the
+    100 Hz anti-aliased signal, and what plain decimation (every 10th sample) would keep."""
+    from .dataset import downsample
+
+    b = ep.stroke_times
+    start = b[0] + 0.2 * (b[1] - b[0])
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.2))
+    m = (ep.time >= start) & (ep.time < start + length)
+    t100 = ep.time[::10]
+    m100 = (t100 >= start) & (t100 < start + length)
+    panels = (
+        (axes[0], 5 + velocity_joint, f"Joint{velocity_joint + 1} velocity (rad/s)"),
+        (axes[1], 10 + torque_joint, f"Joint{torque_joint + 1} RFOB torque (Nm)"),
+    )
+    for ax, col, name in panels:
+        x = ep.follower[:, col]
+        ax.plot(ep.time[m], x[m], color="0.7", lw=0.8, label="1 kHz as recorded")
+        ax.plot(t100[m100], x[::10][m100], "x", color="tab:red", label="every 10th sample")
+        ax.plot(t100[m100], downsample(x, 10)[m100], "o-", color="tab:blue", ms=3,
+                label="low-pass, then every 10th")  # fmt: skip
+        ax.set_title(name)
+        ax.set_xlabel("time (s)")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def plot_reference_lines(reference: dict, paper: dict | None = None):
+    """Both features against their commanded level: trials, group means, the fitted reference line
+    y = a x + b with its R, and the paper's physical line (dashed) where given.
+
+    ``reference`` is the content of ``reference.json``.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    trials = reference["trials"]
+    for ax, key, label, unit in ((axes[0], "temporal", "y_temp", "s"),
+                                 (axes[1], "physical", "y_phys", "Nm")):  # fmt: skip
+        line = reference["lines"][key]
+        x = np.array([t[label] for t in trials])
+        y = np.array([t[key] for t in trials])
+        jitter = 0.03 * (np.random.default_rng(0).random(len(x)) - 0.5)
+        ax.scatter(x + jitter, y, s=14, color="0.5", alpha=0.7, label="demonstrations")
+        ax.plot(line["levels"], line["means"], "o", color="tab:red", ms=7, label="group means")
+        xs = np.linspace(0, 1, 11)
+        ax.plot(xs, line["a"] * xs + line["b"], color="tab:red",
+                label=f"y = {line['a']:.3f} x + {line['b']:.3f} {unit}")  # fmt: skip
+        p = (paper or {}).get(key, {})
+        if "a" in p:
+            ax.plot(xs, p["a"] * xs + p["b"], "--", color="k", lw=1,
+                    label=f"paper: y = {p['a']:.3f} x + {p['b']:.3f}")  # fmt: skip
+        ax.set_title(f"{key} feature: R = {line['R']:.3f} {unit}"
+                     + (f" (paper {p['R']:.3f})" if "R" in p else ""))  # fmt: skip
+        ax.set_xlabel(f"commanded level {label}")
+        ax.set_ylabel(f"{key} feature ({unit})")
+        ax.set_xticks(line["levels"])
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
