@@ -62,12 +62,13 @@ class Demonstrations:
         train, val = [], []
         for cond in sorted(set(labels)):
             idx = [i for i, lab in enumerate(labels) if lab == cond]
-            if val_per_condition >= len(idx):
+            if val_per_condition and val_per_condition >= len(idx):
                 raise ValueError(
                     f"val_per_condition = {val_per_condition}: condition {cond} has only "
                     f"{len(idx)} episodes, at least one must stay for training"
                 )
-            held = set(rng.choice(idx, size=val_per_condition, replace=False).tolist())
+            held = set(rng.choice(idx, size=val_per_condition, replace=False).tolist()) if (
+                val_per_condition) else set()  # fmt: skip
             train += [i for i in idx if i not in held]
             val += sorted(held)
         return sorted(train), sorted(val)

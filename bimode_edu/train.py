@@ -1,0 +1,227 @@
+"""Training a policy on the demonstrations, with resumable checkpoints and latent commands.
+
+``train(config, dataset_dir, out)`` reads the checked dataset, holds one demonstration of each
+condition out for validation (when there are at least two), fits the normaliser on the training
+episodes, and runs AdamW. Every sample is a tensor prepared once (``ChunkDataset``); a step draws
+its indices from a seeded generator. ``out/checkpoint.pt`` is rewritten atomically every
+``checkpoint_every`` steps with everything needed to continue bit-identically (weights, optimiser,
+step, both random states, the loss log); ``resume=True`` continues from it. At the end the latent
+commands (the median posterior-mean z_c of the training samples at each label level, per axis) are
+computed and stored. ``load_policy`` reads a checkpoint with ``torch.load(weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import time
+from pathlib import Path
+
+import torch
+from tqdm.auto import tqdm
+
+from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
+from .files import atomic_write, provenance, write_json
+from .model import BiModePolicy, PolicyConfig, losses
+
+CHECKPOINT_FORMAT = "bimode-edu-policy/1"
+LEVELS = (0.0, 0.5, 1.0)
+
+
+def _save(path: Path, state: dict) -> None:
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    atomic_write(path, buffer.getvalue())
+
+
+def _evaluate(model: BiModePolicy, data: ChunkDataset, batch: int = 512) -> dict[str, float]:
+    """Mean losses over a whole dataset in eval mode (posterior mean, no dropout)."""
+    model.eval()
+    sums: dict[str, float] = {}
+    n = 0
+    with torch.no_grad():
+        for start in range(0, len(data), batch):
+            idx = torch.arange(start, min(start + batch, len(data)))
+            out = losses(model, data.batch(idx))
+            for k, v in out.items():
+                sums[k] = sums.get(k, 0.0) + float(v) * len(idx)
+            n += len(idx)
+    model.train()
+    return {k: v / n for k, v in sums.items()}
+
+
+@torch.no_grad()
+def latent_commands(model: BiModePolicy, data: ChunkDataset, batch: int = 1024) -> torch.Tensor:
+    """(S, 3): per constrained dimension s, the median posterior-mean z_c,s of the samples whose
+    label y_s is 0, 0.5 and 1 (paper, "Inference")."""
+    model.eval()
+    mus, labels = [], []
+    for start in range(0, len(data), batch):
+        b = data.batch(torch.arange(start, min(start + batch, len(data))))
+        mu, _ = model.encode_posterior(b["state"], b["actions"], b["pad"])
+        mus.append(mu[:, : model.config.latent_c])
+        labels.append(b["labels"])
+    mu, lab = torch.cat(mus), torch.cat(labels)
+    out = torch.full((model.config.latent_c, len(LEVELS)), float("nan"))
+    for s in range(model.config.latent_c):
+        for j, level in enumerate(LEVELS):
+            sel = (lab[:, s] - level).abs() < 1e-6
+            if sel.any():
+                out[s, j] = mu[sel, s].median()
+    model.train()
+    return out
+
+
+def latent_classification(model: BiModePolicy, data: ChunkDataset, commands: torch.Tensor):
+    """Share of samples whose posterior-mean z_c,s is nearest the median of its own label level,
+    per axis (S,): how well z_c separates the levels."""
+    model.eval()
+    correct = torch.zeros(model.config.latent_c)
+    n = 0
+    with torch.no_grad():
+        for start in range(0, len(data), 1024):
+            b = data.batch(torch.arange(start, min(start + 1024, len(data))))
+            mu, _ = model.encode_posterior(b["state"], b["actions"], b["pad"])
+            z = mu[:, : model.config.latent_c]
+            nearest = (z[:, :, None] - commands[None]).abs().argmin(dim=2)  # (B, S)
+            truth = torch.round(b["labels"] * 2).long()  # levels 0, 0.5, 1 -> 0, 1, 2
+            correct += (nearest == truth).float().sum(0)
+            n += len(z)
+    model.train()
+    return (correct / n).tolist()
+
+
+def train(
+    config: PolicyConfig,
+    dataset_dir: str | os.PathLike,
+    out: str | os.PathLike,
+    seed: int = 0,
+    resume: bool = False,
+    progress: bool = True,
+    eval_every: int | None = None,
+    checkpoint_every: int | None = None,
+    stop_after: int | None = None,
+) -> Path:
+    """Train ``config`` on the dataset in ``dataset_dir``; returns ``out/checkpoint.pt``.
+
+    ``stop_after`` ends the run early at that step (as a kill would, after a checkpoint): used to
+    show and test that resuming gives the same weights as an uninterrupted run.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed = {seed!r}: expected a non-negative integer")
+    out = Path(out)
+    ckpt_path = out / "checkpoint.pt"
+    if ckpt_path.exists() and not resume:
+        raise ValueError(f"{ckpt_path} exists: pass resume=True (--resume) or choose another out")
+    demos = load_dataset(dataset_dir)
+    per_condition = len(demos) // 9
+    train_idx, val_idx = demos.split(val_per_condition=1 if per_condition >= 2 else 0, seed=seed)
+    eps = [at_policy_rate(demos.episodes[i]) for i in train_idx]
+    normalizer = Normalizer.fit([e[1] for e in eps], [e[2] for e in eps])
+    train_set = ChunkDataset(demos, train_idx, config.chunk, normalizer)
+    val_set = ChunkDataset(demos, val_idx, config.chunk, normalizer) if val_idx else None
+
+    torch.manual_seed(seed)
+    model = BiModePolicy(config)
+    optim = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    generator = torch.Generator().manual_seed(seed)
+    step, log, wall = 0, [], 0.0
+    if resume and ckpt_path.exists():
+        state = load_checkpoint(ckpt_path)
+        if state["config"] != config.to_dict() or state["seed"] != seed:
+            raise ValueError(f"{ckpt_path}: was trained with another configuration or seed")
+        if state["dataset_key"] != demos.manifest["dataset_key"]:
+            raise ValueError(f"{ckpt_path}: was trained on dataset {state['dataset_key']}, "
+                             f"not {demos.manifest['dataset_key']}")  # fmt: skip
+        model.load_state_dict(state["model"])
+        optim.load_state_dict(state["optimizer"])
+        generator.set_state(state["generator"])
+        torch.set_rng_state(state["torch_rng"])
+        step, log, wall = state["step"], state["log"], state["wall_s"]
+    eval_every = eval_every or max(1, config.steps // 20)
+    checkpoint_every = checkpoint_every or max(1, config.steps // 10)
+    header = {"format": CHECKPOINT_FORMAT, "config": config.to_dict(), "seed": seed,
+              "normalizer": normalizer.to_dict(), "dataset_key": demos.manifest["dataset_key"],
+              "train_episodes": train_idx, "val_episodes": val_idx, **provenance()}  # fmt: skip
+
+    def checkpoint(final: dict | None = None) -> None:
+        state = {**header, "model": model.state_dict(), "optimizer": optim.state_dict(),
+                 "generator": generator.get_state(), "torch_rng": torch.get_rng_state(),
+                 "step": step, "log": log, "wall_s": wall, **(final or {})}  # fmt: skip
+        _save(ckpt_path, state)
+
+    model.train()
+    bar = tqdm(total=config.steps, initial=step, disable=not progress, desc=config.name,
+               unit="step")  # fmt: skip
+    start = time.perf_counter() - wall
+    running: dict[str, float] = {}
+    while step < config.steps:
+        idx = torch.randint(len(train_set), (config.batch_size,), generator=generator)
+        out_l = losses(model, train_set.batch(idx))
+        optim.zero_grad(set_to_none=True)
+        out_l["loss"].backward()
+        optim.step()
+        step += 1
+        for k, v in out_l.items():
+            running[k] = running.get(k, 0.0) + float(v.detach())
+        if step % eval_every == 0 or step == config.steps:
+            n = eval_every if step % eval_every == 0 else step % eval_every
+            entry = {"step": step, **{f"train_{k}": v / n for k, v in running.items()}}
+            if val_set is not None:
+                entry.update({f"val_{k}": v for k, v in _evaluate(model, val_set).items()})
+            log.append(entry)
+            running = {}
+            bar.set_postfix(loss=f"{entry['train_loss']:.3f}")
+        bar.update(1)
+        if step % checkpoint_every == 0 or step == config.steps:
+            wall = time.perf_counter() - start
+            checkpoint()
+            if stop_after is not None and step >= stop_after and step < config.steps:
+                bar.close()
+                return ckpt_path
+    bar.close()
+    commands = latent_commands(model, train_set)
+    accuracy = latent_classification(model, train_set, commands)
+    wall = time.perf_counter() - start
+    checkpoint({"latent_commands": commands, "latent_accuracy": accuracy, "levels": list(LEVELS)})
+    write_json(out / "losses.json", {"log": log, "latent_accuracy": accuracy,
+                                     "latent_commands": commands.tolist(), "wall_s": wall,
+                                     "config": config.to_dict(), "seed": seed})  # fmt: skip
+    return ckpt_path
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict:
+    """Read a checkpoint safely (``weights_only=True``); errors name the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such checkpoint")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # truncated, corrupt, or not a checkpoint at all
+        raise ValueError(
+            f"{path}: cannot be read as a checkpoint ({type(err).__name__}: {err})"
+        ) from err
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint")
+    return state
+
+
+def load_policy(path: str | os.PathLike, expect: str | None = None):
+    """(model in eval mode, normaliser, checkpoint dict) of a finished training run.
+
+    ``expect`` names the configuration the caller wants (e.g. "bimode"); another one is refused,
+    as is a checkpoint for a robot with other state or action sizes.
+    """
+    state = load_checkpoint(path)
+    config = PolicyConfig.from_dict(state["config"])
+    if expect is not None and config.name != expect:
+        raise ValueError(f"{path}: holds configuration {config.name!r}, expected {expect!r}")
+    if (config.state_dim, config.action_dim) != (15, 15):
+        raise ValueError(f"{path}: state/action sizes {config.state_dim}/{config.action_dim}; "
+                         "this robot records 15 (5 joints x angle, velocity, torque)")  # fmt: skip
+    if "latent_commands" not in state:
+        raise ValueError(f"{path}: training did not finish (no latent commands); resume it")
+    model = BiModePolicy(config)
+    model.load_state_dict(state["model"])
+    model.eval()
+    return model, Normalizer.from_dict(state["normalizer"]), state
