@@ -3,7 +3,8 @@
 ``episode_real_time_factor`` is simulated seconds per wall second of one whole wiping trial
 (moderate speed and force, about 14 s simulated), everything included. ``collect_45_wall_s`` is
 the wall time of one whole ``collect`` of the 45 demonstrations (process pool over the cores,
-files written), measured once.
+files written), measured once. ``train_samples_per_s``, ``infer_ms_batch1`` and
+``infer_ms_batch45`` are the cpu-preset policy's training throughput and one inference pass.
 
 Each figure is the median of ``repeats`` timed runs after one warm-up. All start from the same
 pose (the free-motion pose of ``teleop``) so raw and controlled physics do comparable work.
@@ -89,6 +90,7 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
             collect(tmp, demos_per_condition=5, seed=0, progress=False)
             return time.perf_counter() - start
 
+    policy = _policy_figures(repeats)
     raw_rate = _median_rate(raw, repeats)
     ctrl_rate = _median_rate(controlled, repeats)
     return {
@@ -100,6 +102,7 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
         "batched_n_envs": n_batched,
         "episode_real_time_factor": _median_rate(episode, repeats),
         "collect_45_wall_s": collect_all(),
+        **policy,
         "steps_per_run": steps,
         "repeats": repeats,
         "mujoco": mujoco.__version__,
@@ -108,3 +111,43 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
         "python": platform.python_version(),
         "machine": platform.machine(),
     }
+
+
+def _policy_figures(repeats: int) -> dict[str, float]:
+    """cpu-preset policy: training samples per second, and one inference forward pass (ms) for
+    1 and 45 environments (median of ``repeats`` x 20 calls)."""
+    import torch
+
+    from .model import BiModePolicy, PolicyConfig, losses
+
+    torch.manual_seed(0)
+    config = PolicyConfig.named("bimode", "cpu")
+    model = BiModePolicy(config)
+    optim = torch.optim.AdamW(model.parameters(), lr=config.lr)
+    b = config.batch_size
+    batch = {
+        "state": torch.randn(b, 15),
+        "actions": torch.randn(b, config.chunk, 15),
+        "pad": torch.zeros(b, config.chunk, dtype=torch.bool),
+        "labels": torch.rand(b, 2),
+    }
+
+    def step() -> float:
+        for _ in range(5):
+            optim.zero_grad(set_to_none=True)
+            losses(model, batch)["loss"].backward()
+            optim.step()
+        return 5 * b
+
+    out = {"train_samples_per_s": _median_rate(step, repeats)}
+    model.eval()
+    for n in (1, 45):
+        state, z = torch.randn(n, 15), torch.randn(n, config.latent_c)
+
+        def infer(state=state, z=z) -> float:
+            for _ in range(20):
+                model.act(state, z)
+            return 20
+
+        out[f"infer_ms_batch{n}"] = 1e3 / _median_rate(infer, repeats)
+    return out

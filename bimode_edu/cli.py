@@ -1,4 +1,4 @@
-"""The ``bimode-edu`` command: ``teleop``, ``wipe``, ``collect`` and ``bench``."""
+"""The ``bimode-edu`` command: ``teleop``, ``wipe``, ``collect``, ``train`` and ``bench``."""
 
 from __future__ import annotations
 
@@ -142,6 +142,29 @@ def _collect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from .collect import ensure_dataset
+    from .model import PolicyConfig
+    from .train import train
+
+    config = PolicyConfig.named(args.config, args.preset)
+    if args.steps is not None:
+        config = PolicyConfig.named(args.config, args.preset, steps=args.steps)
+    dataset = args.dataset or ensure_dataset(1 if args.preset == "quick" else 5,
+                                             progress=not args.no_progress)  # fmt: skip
+    out = Path(args.out or f"out/train/{args.config}-{args.preset}-s{args.seed}")
+    start = time.perf_counter()
+    path = train(config, dataset, out, seed=args.seed, resume=args.resume,
+                 progress=not args.no_progress)  # fmt: skip
+    summary = json.loads((out / "losses.json").read_text())
+    last = summary["log"][-1]
+    val = f", validation loss {last['val_loss']:.3f}" if "val_loss" in last else ""
+    print(f"{config.name} ({config.preset}): {config.steps} steps in "
+          f"{time.perf_counter() - start:.0f} s, training loss {last['train_loss']:.3f}{val}; "
+          f"latent levels recovered {summary['latent_accuracy']}; wrote {path}")  # fmt: skip
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
@@ -186,6 +209,19 @@ def build_parser() -> argparse.ArgumentParser:
     coll.add_argument("--quick", action="store_true", help="one trial per condition")
     coll.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     coll.set_defaults(func=_collect)
+    tr = sub.add_parser("train", help="train one policy configuration on the demonstrations")
+    tr.add_argument("--config", default="bimode",
+                    help="baseline, no-zu, decoder-conditioned or bimode (default)")  # fmt: skip
+    tr.add_argument("--preset", default="cpu", help="quick, cpu (default) or paper")
+    tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    tr.add_argument("--steps", type=int, default=None, help="override the preset's steps")
+    tr.add_argument("--dataset", default=None, help="dataset folder (default: the cached one)")
+    tr.add_argument(
+        "--out", default=None, help="run folder (default out/train/CONFIG-PRESET-sSEED)"
+    )
+    tr.add_argument("--resume", action="store_true", help="continue a stopped run in --out")
+    tr.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    tr.set_defaults(func=_train)
     bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--steps", type=int, default=4000, help="ticks per timed run (default 4000)")

@@ -39,3 +39,13 @@ def demo_grid():
             }
         )
     return rows
+
+
+@pytest.fixture(scope="session")
+def small(tmp_path_factory):
+    """A dataset of one demonstration per condition (9), collected by two worker processes."""
+    from bimode_edu.collect import collect
+
+    root = tmp_path_factory.mktemp("demos")
+    collect(root, demos_per_condition=1, seed=0, jobs=2, progress=False)
+    return root

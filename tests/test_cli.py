@@ -18,6 +18,9 @@ BENCH_KEYS = {
     "batched_env_steps_per_s",
     "episode_real_time_factor",
     "collect_45_wall_s",
+    "train_samples_per_s",
+    "infer_ms_batch1",
+    "infer_ms_batch45",
 }
 
 
@@ -99,3 +102,30 @@ def test_wipe_rejects_bad_directives(flag, value, name, capsys, tmp_path):
     assert main(["wipe", flag, value, "--out", str(tmp_path / "x")]) == 2
     assert f"{name} = " in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_train_cli_rejects_unknown_configuration_and_preset(capsys):
+    assert main(["train", "--config", "bimodal", "--preset", "quick"]) == 2
+    assert "configuration 'bimodal'" in capsys.readouterr().err
+    assert main(["train", "--preset", "tpu"]) == 2
+    assert "preset 'tpu'" in capsys.readouterr().err
+
+
+def test_train_cli_quick_run(small, tmp_path, capsys):
+    out = tmp_path / "run"
+    args = [
+        "train",
+        "--preset",
+        "quick",
+        "--steps",
+        "12",
+        "--dataset",
+        str(small),
+        "--out",
+        str(out),
+    ]
+    assert main([*args, "--no-progress"]) == 0
+    assert "latent levels recovered" in capsys.readouterr().out
+    assert (out / "checkpoint.pt").is_file() and (out / "losses.json").is_file()
+    assert main([*args, "--no-progress"]) == 2  # exists: needs --resume
+    assert "--resume" in capsys.readouterr().err

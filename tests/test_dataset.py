@@ -22,14 +22,6 @@ from bimode_edu.dataset import (
 from bimode_edu.storage import EpisodeFileError, read_episode
 
 
-@pytest.fixture(scope="module")
-def small(tmp_path_factory):
-    """One demonstration per condition (9), collected by two worker processes."""
-    root = tmp_path_factory.mktemp("demos")
-    collect(root, demos_per_condition=1, seed=0, jobs=2, progress=False)
-    return root
-
-
 def _shas(root):
     return [e["sha256"] for e in json.loads((root / "manifest.json").read_text())["episodes"]]
 

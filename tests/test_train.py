@@ -1,0 +1,65 @@
+"""Training: a run finishes with latent commands, resuming equals not stopping, checkpoints load
+safely and refuse what does not fit."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from bimode_edu.model import PolicyConfig
+from bimode_edu.train import load_checkpoint, load_policy, train
+
+
+@pytest.fixture(scope="module")
+def quick_run(small, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    config = PolicyConfig.named("bimode", "quick", steps=40)
+    return config, train(config, small, out, seed=0, progress=False, checkpoint_every=10)
+
+
+def test_a_run_ends_with_latent_commands_and_a_loss_log(quick_run):
+    config, path = quick_run
+    model, normalizer, state = load_policy(path, expect="bimode")
+    assert (
+        state["latent_commands"].shape == (2, 3) and torch.isfinite(state["latent_commands"]).all()
+    )
+    assert len(state["latent_accuracy"]) == 2
+    assert state["step"] == config.steps and state["log"][-1]["step"] == config.steps
+    assert {"train_loss", "train_rec", "train_kl", "train_modi"} <= set(state["log"][-1])
+    assert state["dataset_key"] and state["seed"] == 0
+    assert normalizer.state_std.shape == (15,)
+    assert not model.training
+    assert (path.parent / "losses.json").is_file()
+
+
+def test_resuming_a_stopped_run_gives_the_same_weights(quick_run, small, tmp_path):
+    config, path = quick_run
+    out = tmp_path / "stopped"
+    train(config, small, out, seed=0, progress=False, checkpoint_every=10, stop_after=20)
+    assert load_checkpoint(out / "checkpoint.pt")["step"] == 20
+    with pytest.raises(ValueError, match="exists: pass resume=True"):
+        train(config, small, out, seed=0, progress=False)
+    train(config, small, out, seed=0, progress=False, checkpoint_every=10, resume=True)
+    a = load_checkpoint(path)["model"]
+    b = load_checkpoint(out / "checkpoint.pt")["model"]
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match="another configuration or seed"):
+        train(config, small, out, seed=1, progress=False, resume=True)
+
+
+def test_checkpoints_refuse_what_does_not_fit(quick_run, tmp_path):
+    _, path = quick_run
+    with pytest.raises(ValueError, match="holds configuration 'bimode', expected 'baseline'"):
+        load_policy(path, expect="baseline")
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(path.read_bytes()[:1000])
+    with pytest.raises(ValueError, match=r"truncated\.pt: cannot be read as a checkpoint"):
+        load_policy(truncated)
+    state = load_checkpoint(path)
+    state["config"]["state_dim"] = 21  # another robot
+    other = tmp_path / "other_robot.pt"
+    torch.save(state, other)
+    with pytest.raises(ValueError, match="state/action sizes 21/15"):
+        load_policy(other)
+    with pytest.raises(ValueError, match="no such checkpoint"):
+        load_policy(tmp_path / "missing.pt")
