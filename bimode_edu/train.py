@@ -225,3 +225,25 @@ def load_policy(path: str | os.PathLike, expect: str | None = None):
     model.load_state_dict(state["model"])
     model.eval()
     return model, Normalizer.from_dict(state["normalizer"]), state
+
+
+def ensure_policy(
+    config: PolicyConfig, seed: int = 0, demos_per_condition: int = 5, progress: bool = True
+) -> Path:
+    """The checkpoint of this configuration and seed on the cached dataset: loaded if a finished
+    run is cached, trained (or resumed, if a run was stopped) otherwise. Keyed by the policy
+    config, the seed and the dataset key."""
+    import hashlib
+    import json
+
+    from .collect import cache_root, ensure_dataset
+
+    dataset = ensure_dataset(demos_per_condition, progress=progress)
+    key_text = json.dumps({"config": config.to_dict(), "seed": seed, "dataset": dataset.name},
+                          sort_keys=True)  # fmt: skip
+    key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
+    out = cache_root() / "policies" / f"{config.name}-{config.preset}-{key}"
+    path = out / "checkpoint.pt"
+    if path.is_file() and "latent_commands" in load_checkpoint(path):
+        return path
+    return train(config, dataset, out, seed=seed, resume=path.is_file(), progress=progress)
