@@ -161,7 +161,9 @@ def _train(args: argparse.Namespace) -> int:
     val = f", validation loss {last['val_loss']:.3f}" if "val_loss" in last else ""
     print(f"{config.name} ({config.preset}): {config.steps} steps in "
           f"{time.perf_counter() - start:.0f} s, training loss {last['train_loss']:.3f}{val}; "
-          f"latent levels recovered {summary['latent_accuracy']}; wrote {path}")  # fmt: skip
+          f"latent levels recovered (temporal, physical): per sample "
+          f"{summary['latent_accuracy']['per_sample']}, per demonstration "
+          f"{summary['latent_accuracy']['per_demonstration']}; wrote {path}")  # fmt: skip
     return 0
 
 

@@ -72,23 +72,33 @@ def latent_commands(model: BiModePolicy, data: ChunkDataset, batch: int = 1024) 
     return out
 
 
-def latent_classification(model: BiModePolicy, data: ChunkDataset, commands: torch.Tensor):
-    """Share of samples whose posterior-mean z_c,s is nearest the median of its own label level,
-    per axis (S,): how well z_c separates the levels."""
+def latent_classification(model: BiModePolicy, data: ChunkDataset, commands: torch.Tensor) -> dict:
+    """How well z_c separates the levels: per axis, the share whose posterior-mean z_c,s is
+    nearest the median (command) of its own label level, counted over every training sample
+    ("per_sample") and over demonstrations, each represented by the median z_c of its samples
+    ("per_demonstration"). A 0.2 s chunk at a stroke's turning point looks alike at every speed,
+    so the per-sample figure of the temporal axis is the lower one."""
     model.eval()
-    correct = torch.zeros(model.config.latent_c)
-    n = 0
+    zs, labels, owners = [], [], []
     with torch.no_grad():
         for start in range(0, len(data), 1024):
             b = data.batch(torch.arange(start, min(start + 1024, len(data))))
             mu, _ = model.encode_posterior(b["state"], b["actions"], b["pad"])
-            z = mu[:, : model.config.latent_c]
-            nearest = (z[:, :, None] - commands[None]).abs().argmin(dim=2)  # (B, S)
-            truth = torch.round(b["labels"] * 2).long()  # levels 0, 0.5, 1 -> 0, 1, 2
-            correct += (nearest == truth).float().sum(0)
-            n += len(z)
+            zs.append(mu[:, : model.config.latent_c])
+            labels.append(b["labels"])
+            owners.append(b["episode"])
     model.train()
-    return (correct / n).tolist()
+    z, lab, owner = torch.cat(zs), torch.cat(labels), torch.cat(owners)
+
+    def accuracy(z, lab):
+        nearest = (z[:, :, None] - commands[None]).abs().argmin(dim=2)  # (N, S)
+        truth = torch.round(lab * 2).long()  # levels 0, 0.5, 1 -> 0, 1, 2
+        return (nearest == truth).float().mean(0).tolist()
+
+    episodes = owner.unique()
+    z_demo = torch.stack([z[owner == e].median(dim=0).values for e in episodes])
+    lab_demo = torch.stack([lab[owner == e][0] for e in episodes])
+    return {"per_sample": accuracy(z, lab), "per_demonstration": accuracy(z_demo, lab_demo)}
 
 
 def train(

@@ -23,7 +23,9 @@ def test_a_run_ends_with_latent_commands_and_a_loss_log(quick_run):
     assert (
         state["latent_commands"].shape == (2, 3) and torch.isfinite(state["latent_commands"]).all()
     )
-    assert len(state["latent_accuracy"]) == 2
+    acc = state["latent_accuracy"]
+    assert len(acc["per_sample"]) == len(acc["per_demonstration"]) == 2
+    assert all(0.0 <= a <= 1.0 for a in acc["per_sample"] + acc["per_demonstration"])
     assert state["step"] == config.steps and state["log"][-1]["step"] == config.steps
     assert {"train_loss", "train_rec", "train_kl", "train_modi"} <= set(state["log"][-1])
     assert state["dataset_key"] and state["seed"] == 0
