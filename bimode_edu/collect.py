@@ -102,7 +102,12 @@ class CollectPlan:
     def key(self) -> str:
         """The dataset's identity: configuration hash plus this plan (names the cache folder)."""
         text = json.dumps(
-            {"config": config_hash(), "n": self.demos_per_condition, "seed": self.seed},
+            {
+                "config": config_hash(),
+                "n": self.demos_per_condition,
+                "seed": self.seed,
+                "format": MANIFEST_FORMAT,
+            },
             sort_keys=True,
         )
         return hashlib.sha256(text.encode()).hexdigest()[:16]

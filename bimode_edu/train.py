@@ -24,7 +24,7 @@ from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
 from .files import atomic_write, provenance, write_json
 from .model import BiModePolicy, PolicyConfig, losses
 
-CHECKPOINT_FORMAT = "bimode-edu-policy/1"
+CHECKPOINT_FORMAT = "bimode-edu-policy/2"
 LEVELS = (0.0, 0.5, 1.0)
 
 
@@ -249,11 +249,17 @@ def ensure_policy(
     from .collect import cache_root, ensure_dataset
 
     dataset = ensure_dataset(demos_per_condition, progress=progress)
-    key_text = json.dumps({"config": config.to_dict(), "seed": seed, "dataset": dataset.name},
-                          sort_keys=True)  # fmt: skip
+    key_text = json.dumps({"config": config.to_dict(), "seed": seed, "dataset": dataset.name,
+                           "format": CHECKPOINT_FORMAT}, sort_keys=True)  # fmt: skip
     key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
     out = cache_root() / "policies" / f"{config.name}-{config.preset}-{key}"
     path = out / "checkpoint.pt"
-    if path.is_file() and "latent_commands" in load_checkpoint(path):
-        return path
+    if path.is_file():
+        try:
+            if "latent_commands" in load_checkpoint(path):
+                return path
+        except ValueError:  # unreadable (e.g. cut off mid-write by an old version): start over
+            import shutil
+
+            shutil.rmtree(out)
     return train(config, dataset, out, seed=seed, resume=path.is_file(), progress=progress)
