@@ -16,8 +16,9 @@ def plot_losses(log: list[dict]):
     titles = {"loss": "total", "rec": "L1 reconstruction", "kl": "KL", "modi": "modifier BCE"}
     for ax, (key, title) in zip(axes, titles.items(), strict=True):
         ax.plot(steps, [e[f"train_{key}"] for e in log], label="train")
-        if f"val_{key}" in log[-1]:
-            ax.plot(steps, [e[f"val_{key}"] for e in log], label="validation (held-out episodes)")
+        val = [(e["step"], e[f"val_{key}"]) for e in log if f"val_{key}" in e]
+        if val:
+            ax.plot(*zip(*val, strict=True), "o-", label="validation (held-out episodes)")
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("step")
     axes[0].legend(fontsize=7)

@@ -148,7 +148,8 @@ def train(
         generator.set_state(state["generator"])
         torch.set_rng_state(state["torch_rng"])
         step, log, wall = state["step"], state["log"], state["wall_s"]
-    eval_every = eval_every or max(1, config.steps // 20)
+    log_every = max(1, config.steps // 50)  # training losses: 50 points per run
+    eval_every = eval_every or max(1, config.steps // 10)  # validation: 10 (it costs a pass)
     checkpoint_every = checkpoint_every or max(1, config.steps // 10)
     header = {"format": CHECKPOINT_FORMAT, "config": config.to_dict(), "seed": seed,
               "normalizer": normalizer.to_dict(), "dataset_key": demos.manifest["dataset_key"],
@@ -174,10 +175,10 @@ def train(
         step += 1
         for k, v in out_l.items():
             running[k] = running.get(k, 0.0) + float(v.detach())
-        if step % eval_every == 0 or step == config.steps:
-            n = eval_every if step % eval_every == 0 else step % eval_every
+        if step % log_every == 0 or step == config.steps:
+            n = log_every if step % log_every == 0 else step % log_every
             entry = {"step": step, **{f"train_{k}": v / n for k, v in running.items()}}
-            if val_set is not None:
+            if val_set is not None and (step % eval_every == 0 or step == config.steps):
                 entry.update({f"val_{k}": v for k, v in _evaluate(model, val_set).items()})
             log.append(entry)
             running = {}
