@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +29,7 @@ import h5py
 import numpy as np
 
 from . import __version__
+from .files import atomic_path
 
 FORMAT = "bimode-edu-episode/1"
 RATE_HZ = 1000
@@ -79,7 +79,6 @@ class EpisodeData:
 def write_episode(path: str | os.PathLike, episode, config_hash: str) -> Path:
     """Store an :class:`~bimode_edu.episode.Episode` at ``path`` atomically; returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {
         "time": episode.time,
         "observations/qpos": episode.theta[:, 1],
@@ -89,32 +88,24 @@ def write_episode(path: str | os.PathLike, episode, config_hash: str) -> Path:
         "ground_truth/contact_force": episode.contact_force,
         "ground_truth/wiped": episode.wiped,
     }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            for name, value in arrays.items():
-                f.create_dataset(name, data=np.asarray(value, dtype=np.float64), compression="gzip",
-                                 compression_opts=4, shuffle=True)  # fmt: skip
-            f.attrs.update(
-                {
-                    "format": FORMAT,
-                    "sim": True,
-                    "rate_hz": RATE_HZ,
-                    "y_temp": episode.plan.y_temp,
-                    "y_phys": episode.plan.y_phys,
-                    "seed": episode.plan.seed,
-                    "stroke_times": np.asarray(episode.stroke_times, dtype=np.float64),
-                    "plan": json.dumps(episode.plan.to_dict()),
-                    "config_hash": config_hash,
-                    "bimode_edu": __version__,
-                }
-            )
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        for name, value in arrays.items():
+            f.create_dataset(name, data=np.asarray(value, dtype=np.float64), compression="gzip",
+                             compression_opts=4, shuffle=True)  # fmt: skip
+        f.attrs.update(
+            {
+                "format": FORMAT,
+                "sim": True,
+                "rate_hz": RATE_HZ,
+                "y_temp": episode.plan.y_temp,
+                "y_phys": episode.plan.y_phys,
+                "seed": episode.plan.seed,
+                "stroke_times": np.asarray(episode.stroke_times, dtype=np.float64),
+                "plan": json.dumps(episode.plan.to_dict()),
+                "config_hash": config_hash,
+                "bimode_edu": __version__,
+            }
+        )
     return path
 
 
