@@ -5,6 +5,8 @@
 the wall time of one whole ``collect`` of the 45 demonstrations (process pool over the cores,
 files written), measured once. ``train_samples_per_s``, ``infer_ms_batch1`` and
 ``infer_ms_batch45`` are the cpu-preset policy's training throughput and one inference pass.
+``rollout_1_wall_s`` is one 6 s closed-loop rollout (what a slider move costs) and
+``rollout_45_wall_s`` 45 rollouts of the slowest condition side by side.
 
 Each figure is the median of ``repeats`` timed runs after one warm-up. All start from the same
 pose (the free-motion pose of ``teleop``) so raw and controlled physics do comparable work.
@@ -36,8 +38,11 @@ def _median_rate(work: Callable[[], float], repeats: int) -> float:
     return float(np.median(rates))
 
 
-def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> dict[str, object]:
-    """Measure every figure; ``steps`` ticks per timed run (1 ms each)."""
+def run_benchmarks(
+    steps: int = 4000, repeats: int = 5, n_batched: int = 45, with_rollouts: bool = True
+) -> dict[str, object]:
+    """Measure every figure; ``steps`` ticks per timed run (1 ms each). ``with_rollouts`` needs
+    the cpu-preset Bi-MoDe policy: loaded from the cache, or trained first (minutes)."""
     if steps < 10 or repeats < 1 or n_batched < 1:
         raise ValueError(
             f"steps={steps}, repeats={repeats}, n_batched={n_batched}: "
@@ -91,6 +96,7 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
             return time.perf_counter() - start
 
     policy = _policy_figures(repeats)
+    rollouts = rollout_figures() if with_rollouts else {}
     raw_rate = _median_rate(raw, repeats)
     ctrl_rate = _median_rate(controlled, repeats)
     return {
@@ -103,6 +109,7 @@ def run_benchmarks(steps: int = 4000, repeats: int = 5, n_batched: int = 45) -> 
         "episode_real_time_factor": _median_rate(episode, repeats),
         "collect_45_wall_s": collect_all(),
         **policy,
+        **rollouts,
         "steps_per_run": steps,
         "repeats": repeats,
         "mujoco": mujoco.__version__,
@@ -119,11 +126,12 @@ def _policy_figures(repeats: int) -> dict[str, float]:
     import torch
 
     from .model import BiModePolicy, PolicyConfig, losses
+    from .train import make_optimizer
 
     torch.manual_seed(0)
     config = PolicyConfig.named("bimode", "cpu")
     model = BiModePolicy(config)
-    optim = torch.optim.AdamW(model.parameters(), lr=config.lr)
+    optim = make_optimizer(model)
     b = config.batch_size
     batch = {
         "state": torch.randn(b, 15),
@@ -151,3 +159,28 @@ def _policy_figures(repeats: int) -> dict[str, float]:
 
         out[f"infer_ms_batch{n}"] = 1e3 / _median_rate(infer, repeats)
     return out
+
+
+def rollout_figures(policy=None) -> dict[str, float]:
+    """Closed loop with the cached cpu-preset Bi-MoDe policy: one 6 s rollout as the slider runs
+    it (15 fps of animation frames), and 45 rollouts of the slowest condition side by side, each
+    until its three strokes are done or its time limit (wall seconds, one timed run each).
+    ``policy``: a checkpoint path or TrainedPolicy instead of the cached cpu-preset one."""
+    from .model import PolicyConfig
+    from .rollout import TrainedPolicy, run_rollout, run_rollouts
+    from .train import ensure_policy
+
+    if policy is None:
+        policy = ensure_policy(PolicyConfig.named("bimode", "cpu"))
+    policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
+    run_rollout(policy, 0.5, 0.5, seed=0, duration=0.5, fps=0)  # warm-up
+    start = time.perf_counter()
+    run_rollout(policy, 0.5, 0.5, seed=0, duration=6.0, fps=15)
+    one = time.perf_counter() - start
+    start = time.perf_counter()
+    batch = run_rollouts(policy, [(0.0, 0.5, s) for s in range(45)], fps=0)
+    return {
+        "rollout_1_wall_s": one,
+        "rollout_45_wall_s": time.perf_counter() - start,
+        "rollout_45_simulated_s": float(max(r.time[-1] for r in batch)),
+    }

@@ -326,3 +326,112 @@ class BilateralController:
         tau -= self._force
         # The DOB cancels gravity, friction and everything else that is not Jn * acceleration.
         tau += self._dob
+
+
+class FollowerController:
+    """The follower's half of the four-channel law, with the leader replaced by a reference.
+
+    When a policy takes the leader's place (paper, "Inference"; DESIGN 4), the predicted leader
+    angle, velocity and reaction torque (th*, dth*, tau*) stand in for the leader's encoder,
+    pseudo-derivative and RFOB in the follower's law:
+
+        tau_ref_f = Jn/2 [Kp (th* - th_f) + Kd (dth* - dth_f)] - Kf/2 (tau* + tau_f) + tau_dis_f
+
+    The follower keeps its own observers, exactly as in :class:`BilateralController` (same
+    order within a tick, same filters), so replaying a demonstration's recorded leader channels
+    reproduces that demonstration's follower. Arrays keep the (n_envs, 2, 5) layout of
+    :class:`BilateralController`; the leader row holds the reference (set it through
+    :attr:`leader_theta`, :attr:`leader_velocity`, :attr:`leader_torque` before each
+    :meth:`step`) and its command is zero: there is no leader motor.
+    """
+
+    def __init__(
+        self,
+        config: BilateralConfig,
+        gravity: GravityModel,
+        nominal_inertia: np.ndarray,
+        damping: np.ndarray,
+        n_envs: int = 1,
+    ) -> None:
+        if n_envs < 1:
+            raise ValueError(f"n_envs = {n_envs}: expected at least 1")
+        self.config = config
+        self.shape = shape = (n_envs, 2, N_JOINTS)
+        jn = np.broadcast_to(np.asarray(nominal_inertia, dtype=float), (2, N_JOINTS))[1].copy()
+        self.damping = np.broadcast_to(np.asarray(damping, dtype=float), (2, N_JOINTS))[1].copy()
+        self._gravity = gravity.evaluator(n_envs)
+        self.theta = np.zeros(shape)  # [reference, follower encoder] (rad)
+        self._velocity = np.zeros(shape)  # [reference, follower observer] (rad/s)
+        self._reac = np.zeros(shape)  # [reference, follower RFOB] (Nm)
+        self._dis = np.zeros(shape)  # [0, follower DOB] (Nm)
+        self.tau_ref = np.zeros(shape)  # [0, follower command] (Nm)
+        self.leader_theta = self.theta[:, 0]  # (n_envs, 5) views: write the reference here
+        self.leader_velocity = self._velocity[:, 0]
+        self.leader_torque = self._reac[:, 0]
+        fshape = (n_envs, N_JOINTS)
+        self.velocity_filter = PseudoDerivative(config.per_joint("velocity_cutoff"), config.dt,
+                                                fshape, out=self._velocity[:, 1])  # fmt: skip
+        cutoffs = np.stack([config.per_joint("dob_cutoff"), config.per_joint("rfob_cutoff")])
+        obs_shape = (n_envs, 2, N_JOINTS)  # axis 1: [DOB, RFOB]
+        self.observer = TorqueObserver(cutoffs[None], jn, config.dt, obs_shape)
+        self._kp = jn * config.per_joint("kp") / 2
+        self._kd = jn * config.per_joint("kd") / 2
+        self._kf = config.per_joint("kf") / 2
+        self._limit = config.torque_limit
+        self._obs_in = np.zeros(obs_shape)
+        self._momentum = np.zeros(obs_shape)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """(n_envs, 2, 5) rad/s: [reference, follower observer velocity]."""
+        return self._velocity
+
+    @property
+    def tau_reac(self) -> np.ndarray:
+        """(n_envs, 2, 5) Nm: [reference torque, follower RFOB]."""
+        return self._reac
+
+    @property
+    def tau_dis(self) -> np.ndarray:
+        """(n_envs, 2, 5) Nm: [0, follower DOB]."""
+        return self._dis
+
+    def reset(self, theta: np.ndarray, warm: bool = True) -> None:
+        """Follower at rest at ``theta[:, 1]`` (rad); the reference starts there, at rest, with
+        zero torque. ``warm``: the DOB starts holding gravity (see BilateralController.reset)."""
+        for a in (self.theta, self._velocity, self._reac, self._dis, self.tau_ref):
+            a[...] = 0.0
+        self.theta[...] = theta
+        self.theta[:, 0] = theta[:, 1]
+        self.velocity_filter.reset(self.theta[:, 1])
+        steady = np.zeros_like(self._obs_in)
+        if warm:
+            g = self._gravity(self.theta)[:, 1]
+            steady[:, 0] = g
+            self.tau_ref[:, 1] = g
+        self.observer.reset(steady)
+        self._dis[:, 1] = self.observer.estimate[:, 0]
+
+    def step(self, theta: np.ndarray) -> np.ndarray:
+        """One tick: encoder angles (n_envs, 2, 5) in (the leader row is ignored), commands out
+        (n_envs, 2, 5) Nm, leader row zero. Same order as BilateralController: the observers
+        absorb the last command, then the law computes the next one."""
+        self.theta[:, 1] = theta[:, 1]
+        th_f = self.theta[:, 1]
+        v = self.velocity_filter.update(th_f)
+        g = self._gravity(self.theta)[:, 1]
+        tau = self.tau_ref[:, 1]
+        self._obs_in[:, 0] = tau
+        np.subtract(tau, g, out=self._obs_in[:, 1])
+        self._obs_in[:, 1] -= v * self.damping
+        np.multiply(v[:, None], self.observer.jn_g, out=self._momentum)
+        est = self.observer.update(self._obs_in, self._momentum)
+        self._dis[:, 1], self._reac[:, 1] = est[:, 0], est[:, 1]
+        command = (
+            self._kp * (self.leader_theta - th_f)
+            + self._kd * (self.leader_velocity - v)
+            - self._kf * (self.leader_torque + est[:, 1])
+            + est[:, 0]
+        )
+        np.clip(command, -self._limit, self._limit, out=tau)
+        return self.tau_ref

@@ -1,4 +1,4 @@
-"""The ``bimode-edu`` command: ``teleop``, ``wipe``, ``collect``, ``train`` and ``bench``."""
+"""The ``bimode-edu`` command: teleop, wipe, collect, train, rollout and bench."""
 
 from __future__ import annotations
 
@@ -167,10 +167,87 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rollout(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .collect import ensure_dataset
+    from .dataset import load_dataset
+    from .demonstrator import check_directive
+    from .files import provenance, save_figure, write_json
+    from .model import PolicyConfig
+    from .rollout import TrainedPolicy, rollout_grid, run_rollout, summarise_rollouts
+    from .rollout_plots import nearest_demonstrations, plot_adherence, plot_rollout
+    from .train import ensure_policy
+    from .viz import episode_scene
+
+    if args.seed < 0:
+        raise ValueError(f"seed = {args.seed}: expected a non-negative integer")
+    if args.seeds < 1:
+        raise ValueError(f"seeds = {args.seeds}: expected at least 1")
+    y_temp = check_directive("y_temp", args.speed)
+    y_phys = check_directive("y_phys", args.force)
+    path = args.checkpoint or ensure_policy(PolicyConfig.named("bimode", "cpu"),
+                                            progress=not args.no_progress)  # fmt: skip
+    policy = TrainedPolicy(path)
+    out = Path(args.out)
+    options = {"execution": args.execution}
+    if args.time_limit is not None:
+        options["time_limit"] = args.time_limit
+    demos = load_dataset(args.dataset or ensure_dataset(5, progress=not args.no_progress)).episodes
+    start = time.perf_counter()
+    if args.grid:
+        rollouts = rollout_grid(policy, seeds=range(args.seeds), fps=0,
+                                progress=not args.no_progress, **options)  # fmt: skip
+        wall = time.perf_counter() - start
+        summary = summarise_rollouts(rollouts)
+        fig = plot_adherence(rollouts, demos)
+        save_figure(fig, out / "adherence.png")
+        plt.close(fig)
+        for r, row in zip(rollouts, summary["rows"], strict=True):
+            row.update(seed=r.seed, success=r.success, wiped=r.wiped_fraction,
+                       safety_stop=r.safety_stop, simulated_s=float(r.time[-1]))  # fmt: skip
+        written = "adherence.png, summary.json"
+        levels = summary["levels"]
+        print(f"TSR {summary['tsr']:.1%} over {summary['n']} rollouts in {wall:.0f} s; stroke "
+              "duration by y_temp: " + ", ".join(f"{v:g}: {s['mean']:.2f} s" for v, s in
+                                                levels["temporal"].items())
+              + "; physical feature by y_phys: " + ", ".join(
+                  f"{v:g}: {s['mean']:.3f} Nm" for v, s in levels["physical"].items()))  # fmt: skip
+    else:
+        r = run_rollout(policy, y_temp, y_phys, args.seed, fps=30, progress=not args.no_progress,
+                        **options)  # fmt: skip
+        wall = time.perf_counter() - start
+        summary = {"y_temp": y_temp, "y_phys": y_phys, "seed": args.seed, **r.features,
+                   "success": r.success, "z_c": r.z_c.tolist(), "wiped_fraction": r.wiped_fraction,
+                   "sweep_contact": r.sweep_contact, "stroke_swings": r.stroke_swings.tolist(),
+                   "safety_stop_s": r.safety_stop, "simulated_s": float(r.time[-1])}  # fmt: skip
+        fig = plot_rollout(r, nearest_demonstrations(demos, y_temp, y_phys))
+        save_figure(fig, out / "rollout.png")
+        plt.close(fig)
+        scene = episode_scene(r)
+        try:
+            scene.save_html(out / "rollout.html")
+        finally:
+            scene.close()
+        written = "rollout.png, rollout.html, summary.json"
+        print(
+            f"{r.features['strokes']} strokes of {r.features['temporal']:.2f} s, physical "
+            f"feature {r.features['physical']:.3f} Nm, success {r.success}, {wall:.1f} s wall"
+        )
+    write_json(out / "summary.json", {**summary, "checkpoint": str(path), **options,
+                                      "wall_s": wall, **provenance()})  # fmt: skip
+    print(f"wrote {written} to {out}/")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
-    result = run_benchmarks(steps=args.steps, repeats=args.repeats)
+    result = run_benchmarks(steps=args.steps, repeats=args.repeats,
+                            with_rollouts=not args.no_rollouts)  # fmt: skip
     if args.json:
         print(json.dumps(result))
     else:
@@ -224,10 +301,31 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", action="store_true", help="continue a stopped run in --out")
     tr.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     tr.set_defaults(func=_train)
+    ro = sub.add_parser("rollout", help="closed loop: the trained policy drives the follower")
+    ro.add_argument("--checkpoint", default=None,
+                    help="a finished run (default: the cached cpu-preset Bi-MoDe)")  # fmt: skip
+    ro.add_argument("--speed", type=float, default=0.5, help="y_temp in [0, 1] (1 = fast)")
+    ro.add_argument("--force", type=float, default=0.5, help="y_phys in [0, 1] (1 = strong)")
+    ro.add_argument("--seed", type=int, default=0, help="start-pose draw (default 0)")
+    ro.add_argument("--grid", action="store_true",
+                    help="9 conditions x --seeds rollouts: TSR, features per level")  # fmt: skip
+    ro.add_argument("--seeds", type=int, default=5, help="rollouts per condition with --grid")
+    ro.add_argument("--execution", default="ensemble", help="ensemble (default) or chunk")
+    ro.add_argument("--time-limit", type=float, default=None,
+                    help="s (default 1.5 x the longest demonstration)")  # fmt: skip
+    ro.add_argument(
+        "--dataset", default=None, help="demonstrations to compare with (default: cached)"
+    )
+    ro.add_argument("--out", default="out/rollout", help="output folder (default out/rollout)")
+    ro.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    ro.set_defaults(func=_rollout)
     bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--steps", type=int, default=4000, help="ticks per timed run (default 4000)")
     bench.add_argument("--repeats", type=int, default=5, help="timed runs per figure (median)")
+    bench.add_argument("--no-rollouts", action="store_true",
+                       help="skip the closed-loop figures (they need the cpu-preset policy, "
+                       "trained first if it is not cached)")  # fmt: skip
     bench.set_defaults(func=_bench)
     return parser
 

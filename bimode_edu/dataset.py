@@ -3,10 +3,15 @@
 * :func:`load_dataset` reads ``manifest.json`` and every episode it lists, checking each file's size
   and SHA-256 against the manifest; a missing, extra, truncated or corrupt file raises an error
   naming it. Nothing is ever skipped silently.
-* :func:`downsample` takes 1 kHz signals to 100 Hz (the policy's rate) through an anti-aliasing
-  low-pass first: a zero-phase windowed-sinc FIR (Hamming, 121 taps, cutoff 35 Hz, about -50 dB
-  from 48 Hz on), then every 10th sample. Plain decimation would fold the observer velocity's and
-  the RFOB torque's encoder flicker (hundreds of Hz) into the band the policy sees.
+* 1 kHz -> 100 Hz (the policy's rate) needs a low-pass first: plain decimation would fold the
+  observer velocity's and the RFOB torque's encoder flicker (hundreds of Hz) into the band the
+  policy sees. The two sides of a sample get different filters:
+  - the policy's *input* (follower state) is :func:`period_mean`, the mean over the last control
+    period (10 ticks). It is causal, so a rollout computes exactly the same thing on line: the
+    policy never sees a signal at inference that training did not show it;
+  - the *targets* (leader states) go through :func:`downsample`: a zero-phase windowed-sinc FIR
+    (Hamming, 121 taps, cutoff 35 Hz, about -50 dB from 48 Hz on), then every 10th sample. A
+    zero-phase filter looks ahead, which is fine for targets: they exist only in training.
 * :class:`Normalizer` holds per-dimension mean and std from the training episodes (std floored at
   1e-2), stored with every checkpoint.
 * :class:`ChunkDataset` yields ACT-style samples: the follower's state at step t (15,), the
@@ -142,13 +147,28 @@ def downsample(x: np.ndarray, factor: int = 10, rate_hz: float = 1000.0) -> np.n
     return out.reshape(len(out), *x.shape[1:])
 
 
+def period_mean(x: np.ndarray, factor: int = 10) -> np.ndarray:
+    """Causal decimation along axis 0: sample n is the mean of ticks factor n - factor + 1 ..
+    factor n (the last control period; before the first tick the first sample is held).
+    (T, ...) -> (ceil(T / factor), ...). A rollout averages its last ``factor`` ticks the same way.
+    """
+    x = np.asarray(x, dtype=float)
+    if factor < 1:
+        raise ValueError(f"factor = {factor}: expected a positive integer")
+    padded = np.concatenate([np.repeat(x[:1], factor - 1, axis=0), x])
+    total = np.concatenate([np.zeros((1, *x.shape[1:])), np.cumsum(padded, axis=0)])
+    idx = np.arange(0, len(x), factor)
+    return (total[idx + factor] - total[idx]) / factor
+
+
 def at_policy_rate(ep: EpisodeData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(time (T',), follower (T', 15), leader (T', 15)) of one episode at 100 Hz."""
+    """(time (T',), follower (T', 15), leader (T', 15)) of one episode at 100 Hz: the follower
+    as the policy's input (:func:`period_mean`), the leader as its target (:func:`downsample`)."""
     rate = 1.0 / ep.dt
     factor = int(round(rate / POLICY_RATE_HZ))
     return (
         ep.time[::factor],
-        downsample(ep.follower, factor, rate),
+        period_mean(ep.follower, factor),
         downsample(ep.leader, factor, rate),
     )
 

@@ -16,8 +16,12 @@ reaches it only through the bilateral loop. The level maps are linear:
     stroke duration  T(y_temp) = T_slow + (T_fast - T_slow) y_temp      (6 / 4 / 2 s at 0 / 0.5 / 1)
     press force      F(y_phys) = F_weak + (F_strong - F_weak) y_phys     (N)
 
-Each half stroke is a minimum-jerk movement of Joint1 between the two ends (the shape of human
-point-to-point reaching, Flash & Hogan 1985), so the pad stops at each end and turns.
+Each half stroke of Joint1 is a sweep: a smooth speed-up over ``REVERSAL`` s, a steady cruise, and a
+smooth slow-down over ``REVERSAL`` s into the other end (:func:`sweep_profile`), so the pad turns
+quickly at each end at every pace, as rhythmic wiping does. (A minimum-jerk movement per half
+stroke, the shape of a discrete reach, dwells at each end: at the slow pace Joint1 moves less than
+one encoder count in the first 0.2 s of a stroke, and a policy that sees only the state cannot
+tell the moment to go on; notebook 06 shows the stall this caused.)
 """
 
 from __future__ import annotations
@@ -39,6 +43,8 @@ FORCE_WEAK, FORCE_STRONG = 0.3, 4.5
 N_STROKES = 3
 #: Phase durations (s) before and after the strokes.
 REST, LOWER, PRESS_RAMP, SETTLE, HOLD = 0.3, 0.6, 0.4, 0.3, 0.5
+#: Seconds to speed up from (or slow down into) each end of a half stroke, at every pace.
+REVERSAL = 0.25
 
 #: Hand impedance per joint: a relaxed human hand (about 500 N/m at 0.2 m is 20 Nm/rad) guiding
 #: Joint1-3, a loose grip on the wrist and the gripper (Nm/rad, Nm s/rad).
@@ -49,7 +55,12 @@ OPERATOR_DAMPING = np.array([0.6, 0.6, 0.6, 0.1, 0.05])
 PACE_CV = 0.04  # a trial's overall pace
 STROKE_CV = 0.02  # each stroke's duration within a trial
 FORCE_CV = 0.08  # a trial's mean press force
-FORCE_DRIFT = 0.05  # slow wander of the press within a trial (fraction, about 0.3 Hz)
+#: Within a trial the press wanders about its aim and comes back: a mean-reverting
+#: (Ornstein-Uhlenbeck) path with this standard deviation (fraction of the force) and time
+#: constant (s). The return toward the aim is what the demonstrations show a policy about holding
+#: a press. (A wander of the radius as small as 0.5 mm already lifts the weakest press off the
+#: board for 6 % of a stroke, so the radius is held.)
+FORCE_WANDER, FORCE_WANDER_TAU = 0.06, 0.7
 AMPLITUDE_CV = 0.04  # the sweep's half-angle
 RADIUS_SD = 0.003  # m, where along the radius the person wipes
 #: Physiological tremor, 8-12 Hz: Joint1 jitter (rad; 0.3 mm at the pad), press ripple (fraction).
@@ -93,7 +104,7 @@ class TrialPlan:
     radius: float  # m
     tremor_freq: tuple[float, ...]  # Hz
     tremor_phase: tuple[float, ...]  # rad
-    drift_phase: float  # rad
+    wander_seed: int  # draws the press's wander path
 
     @property
     def stroke_start(self) -> float:
@@ -127,15 +138,15 @@ class TrialPlan:
         q += s[:, None] * (down - up)
         dq += (ds / LOWER)[:, None] * (down - up)
 
-        # Strokes: Joint1 from -A to +A and back, one minimum-jerk movement per half stroke.
+        # Strokes: Joint1 from -A to +A and back, one sweep per half stroke.
         bounds = self.stroke_times
         for k, period in enumerate(self.stroke_durations):
             for half, (a, b) in enumerate(((-1.0, 1.0), (1.0, -1.0))):
                 t0 = bounds[k] + half * period / 2
-                s, ds = _min_jerk((t - t0) / (period / 2))
                 mask = (t >= t0) & (t < t0 + period / 2)
-                q[mask, 0] = self.amplitude * (a + (b - a) * s[mask])
-                dq[mask, 0] = self.amplitude * (b - a) * ds[mask] / (period / 2)
+                s, ds = sweep_profile(t[mask] - t0, period / 2)
+                q[mask, 0] = self.amplitude * (a + (b - a) * s)
+                dq[mask, 0] = self.amplitude * (b - a) * ds
 
         # Tremor on Joint1 (zero-mean, 8-12 Hz).
         for f, phase in zip(self.tremor_freq, self.tremor_phase, strict=True):
@@ -143,17 +154,50 @@ class TrialPlan:
             q[:, 0] += TREMOR_ANGLE / len(self.tremor_freq) * np.sin(w * t + phase)
             dq[:, 0] += TREMOR_ANGLE / len(self.tremor_freq) * w * np.cos(w * t + phase)
 
-        # Press: ramp in after the pad lands, a slow drift and a tremor ripple on top.
+        # Press: ramp in after the pad lands, the wander and a tremor ripple on top.
+        force_wander = press_wander(self.wander_seed, t)
         ramp, _ = _min_jerk((t - REST - LOWER) / PRESS_RAMP)
         ripple = sum(np.sin(2 * np.pi * f * t + p + 1.0) for f, p in
                      zip(self.tremor_freq, self.tremor_phase, strict=True))  # fmt: skip
-        wobble = (
-            1.0
-            + FORCE_DRIFT * np.sin(2 * np.pi * 0.3 * t + self.drift_phase)
-            + TREMOR_FORCE / len(self.tremor_freq) * ripple
-        )
+        wobble = 1.0 + FORCE_WANDER * force_wander + TREMOR_FORCE / len(self.tremor_freq) * ripple
         push = self.force * ramp * wobble
         return q, dq, push
+
+
+def press_wander(seed: int, t: np.ndarray) -> np.ndarray:
+    """A unit-std Ornstein-Uhlenbeck path (time constant FORCE_WANDER_TAU) sampled at times ``t``
+    (s). Drawn at 100 Hz from ``seed`` over a fixed 60 s, so a trial's path does not depend on its
+    length (nor on its directives)."""
+    rng = np.random.default_rng([int(seed), 0x0A11])
+    dt, n = 0.01, 6001
+    a = np.exp(-dt / FORCE_WANDER_TAU)
+    noise = rng.standard_normal(n)
+    path = np.empty(n)
+    path[0] = noise[0]  # start in the stationary distribution
+    for i in range(1, n):
+        path[i] = a * path[i - 1] + np.sqrt(1 - a * a) * noise[i]
+    return np.interp(t, np.arange(n) * dt, path)
+
+
+def sweep_profile(t: np.ndarray, duration: float, ramp: float = REVERSAL):
+    """Progress s(t) in [0, 1] and ds/dt (1/s) of one half stroke lasting ``duration`` s: speed
+    rises smoothly (3x^2 - 2x^3) over ``ramp`` s, cruises, and falls over the last ``ramp`` s
+    (the ramp shrinks to a third of the half stroke when that is shorter)."""
+    t = np.clip(np.asarray(t, dtype=float), 0.0, duration)
+    ta = min(ramp, duration / 3)
+    v = 1.0 / (duration - ta)  # cruise speed of a unit displacement
+
+    def rise(x):  # integral of the smooth step from 0 to x, and the step itself
+        return x**3 - x**4 / 2, 3 * x**2 - 2 * x**3
+
+    up, down = t < ta, t > duration - ta
+    s = v * (ta / 2 + t - ta)
+    ds = np.full_like(t, v)
+    p, r = rise(t[up] / ta)
+    s[up], ds[up] = v * ta * p, v * r
+    p, r = rise((duration - t[down]) / ta)
+    s[down], ds[down] = 1.0 - v * ta * p, v * r
+    return s, ds
 
 
 def _min_jerk(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -184,7 +228,7 @@ def plan_trial(y_temp: float, y_phys: float, seed: int) -> TrialPlan:
     radius = STROKE_RADIUS + RADIUS_SD * float(np.clip(rng.standard_normal(), -3, 3))
     freq = rng.uniform(*TREMOR_BAND, size=3)
     phase = rng.uniform(0, 2 * np.pi, size=3)
-    drift = rng.uniform(0, 2 * np.pi)
+    wander = int(rng.integers(2**31))
     durations = stroke_duration(y_temp) * pace * per_stroke
     return TrialPlan(
         y_temp=y_temp,
@@ -196,7 +240,7 @@ def plan_trial(y_temp: float, y_phys: float, seed: int) -> TrialPlan:
         radius=float(radius),
         tremor_freq=tuple(float(f) for f in freq),
         tremor_phase=tuple(float(p) for p in phase),
-        drift_phase=float(drift),
+        wander_seed=wander,
     )
 
 

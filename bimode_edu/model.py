@@ -56,8 +56,8 @@ PRESETS = {
         cvae_layers=2,
         enc_layers=2,
         dec_layers=3,
-        chunk=20,
-        batch_size=64,
+        chunk=50,
+        batch_size=32,
         steps=6000,
     ),
     "quick": dict(
@@ -92,7 +92,7 @@ class PolicyConfig:
     latent_c: int = 2  # dimensions of z_c: one per modifier (temporal, physical)
     latent_u: int = 1  # dimensions of z_u (inferred and KL-regularised even when not used)
     head_widths: tuple[int, ...] = (3, 3)  # hidden widths of each modifier head
-    dropout: float = 0.1
+    dropout: float = 0.1  # residual dropout on every sub-layer output during training
     gate: str = "one_plus_alpha"  # residual gate of adaLN: "one_plus_alpha" (ours) or "alpha" (DiT)
     w_rec: float = 1.0  # loss weights (paper's Table I)
     w_kl: float = 0.3
@@ -173,37 +173,57 @@ def _sinusoid(n: int, d: int) -> torch.Tensor:
     return out
 
 
+class Attention(nn.Module):
+    """Multi-head attention through ``F.scaled_dot_product_attention``: queries (B, Sq, D) attend
+    to keys (B, Sk, D) and values (B, Sk, D); ``pad`` (B, Sk) True marks keys to ignore. Leaner
+    than ``nn.MultiheadAttention`` on a CPU (fewer checks and copies per call)."""
+
+    def __init__(self, d: int, heads: int) -> None:
+        super().__init__()
+        self.heads = heads
+        self.q, self.k, self.v, self.out = (nn.Linear(d, d) for _ in range(4))
+
+    def forward(self, q, k, v, pad=None):
+        b, sq, d = q.shape
+
+        def split(x):  # (B, S, D) -> (B, heads, S, D / heads)
+            return x.view(b, x.shape[1], self.heads, d // self.heads).transpose(1, 2)
+
+        mask = None if pad is None else ~pad[:, None, None, :]  # True = may attend
+        y = F.scaled_dot_product_attention(split(self.q(q)), split(self.k(k)), split(self.v(v)),
+                                           attn_mask=mask)  # fmt: skip
+        return self.out(y.transpose(1, 2).reshape(b, sq, d))
+
+
 class EncoderLayer(nn.Module):
-    """Pre-norm Transformer encoder layer (affine LayerNorms, no modulation)."""
+    """Pre-norm Transformer encoder layer (affine LayerNorms, no modulation). Dropout acts on each
+    sub-layer's output before the residual sum ("residual dropout", Vaswani et al. 2017, 5.4)."""
 
     def __init__(self, d: int, heads: int, ffn: int, dropout: float) -> None:
         super().__init__()
         self.norm1, self.norm2 = nn.LayerNorm(d), nn.LayerNorm(d)
-        self.attn = nn.MultiheadAttention(d, heads, dropout=dropout, batch_first=True)
-        self.mlp = nn.Sequential(
-            nn.Linear(d, ffn), nn.GELU(), nn.Dropout(dropout), nn.Linear(ffn, d)
-        )
+        self.attn = Attention(d, heads)
+        self.mlp = nn.Sequential(nn.Linear(d, ffn), nn.GELU(), nn.Linear(ffn, d))
         self.drop = nn.Dropout(dropout)
 
     def forward(self, x, pos, pad=None):  # x (B, S, D), pos (S, D), pad (B, S) True = ignore
         h = self.norm1(x)
         q = h + pos
-        x = x + self.drop(self.attn(q, q, h, key_padding_mask=pad, need_weights=False)[0])
+        x = x + self.drop(self.attn(q, q, h, pad))
         return x + self.drop(self.mlp(self.norm2(x)))
 
 
 class DecoderLayer(nn.Module):
     """DETR decoder layer with adaLN-Zero hooks: LayerNorms without affine parameters; each of the
-    three sub-layers takes (shift, scale, gate) from the caller (zeros when unmodulated)."""
+    three sub-layers takes (shift, scale, gate) from the caller (zeros when unmodulated). Residual
+    dropout as in :class:`EncoderLayer`."""
 
     def __init__(self, d: int, heads: int, ffn: int, dropout: float, gate: str) -> None:
         super().__init__()
         self.norms = nn.ModuleList(nn.LayerNorm(d, elementwise_affine=False) for _ in range(3))
-        self.self_attn = nn.MultiheadAttention(d, heads, dropout=dropout, batch_first=True)
-        self.cross_attn = nn.MultiheadAttention(d, heads, dropout=dropout, batch_first=True)
-        self.mlp = nn.Sequential(
-            nn.Linear(d, ffn), nn.GELU(), nn.Dropout(dropout), nn.Linear(ffn, d)
-        )
+        self.self_attn = Attention(d, heads)
+        self.cross_attn = Attention(d, heads)
+        self.mlp = nn.Sequential(nn.Linear(d, ffn), nn.GELU(), nn.Linear(ffn, d))
         self.drop = nn.Dropout(dropout)
         self.one_plus = gate == "one_plus_alpha"
 
@@ -214,9 +234,9 @@ class DecoderLayer(nn.Module):
         # mod: (B, 9, D) = shift, scale, gate for self-attention, cross-attention, FFN.
         x = modulate(self.norms[0](h), mod[:, 0], mod[:, 1])
         q = x + query_pos
-        h = h + self._gate(mod[:, 2]) * self.drop(self.self_attn(q, q, x, need_weights=False)[0])
+        h = h + self._gate(mod[:, 2]) * self.drop(self.self_attn(q, q, x))
         x = modulate(self.norms[1](h), mod[:, 3], mod[:, 4])  # the queries only are modulated
-        attn = self.cross_attn(x + query_pos, memory + memory_pos, memory, need_weights=False)[0]
+        attn = self.cross_attn(x + query_pos, memory + memory_pos, memory)
         h = h + self._gate(mod[:, 5]) * self.drop(attn)
         x = modulate(self.norms[2](h), mod[:, 6], mod[:, 7])
         return h + self._gate(mod[:, 8]) * self.drop(self.mlp(x))

@@ -80,7 +80,14 @@ class BilateralSim:
         config: BilateralConfig | None = None,
         scene: str = "bilateral_scene.xml",
         q0: np.ndarray | None = None,
+        controller: type = BilateralController,
+        safety_stop: bool = False,
     ) -> None:
+        """``controller``: the class of the 1 kHz law, built with (config, gravity, Jn, damping,
+        n_envs); :class:`~bimode_edu.bilateral.FollowerController` when a policy is the leader.
+        ``safety_stop``: an environment whose joints leave the physical range is stopped (its
+        physics frozen, the tick kept in :attr:`stopped_at`) instead of raising
+        :class:`SimulationDiverged`, as a robot's safety stop would; the others go on."""
         if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs = {n_envs!r}: expected a positive integer")
         self.config = config or BilateralConfig()
@@ -95,7 +102,10 @@ class BilateralSim:
         else:
             jn = np.broadcast_to(self.config.per_joint("nominal_inertia"), (2, N_JOINTS))
         damping = self.model.dof_damping[self.index.dof]
-        self.controller = BilateralController(self.config, self.gravity, jn, damping, self.n_envs)
+        self.controller = controller(self.config, self.gravity, jn, damping, self.n_envs)
+        self.active = np.ones(self.n_envs, dtype=bool)  # environments whose physics is stepped
+        self.safety_stop = safety_stop
+        self.stopped_at = np.full(self.n_envs, -1)  # tick of each environment's safety stop
         self.geom_owner = geom_arm(self.model)
         shape = (self.n_envs, 2, N_JOINTS)
         self.theta_true = np.zeros(shape)  # simulator angles (rad), refreshed every tick
@@ -146,6 +156,8 @@ class BilateralSim:
         for data, qe in zip(self.datas, q, strict=True):
             set_arm_pose(self.model, data, self.index, qe)
         self.tick = 0
+        self.active[:] = True
+        self.stopped_at[:] = -1
         self._read_sensors()
         self.controller.reset(self.theta, warm=warm)
         self.hand_torque[...] = 0.0
@@ -176,7 +188,10 @@ class BilateralSim:
         naming the tick and the joint when a speed leaves the physical range or turns NaN.
         """
         tau = self.controller.step(self.theta)
-        self._check(self.controller.velocity)
+        if self.safety_stop:
+            self._stop_diverged()
+        else:
+            self._check(self.controller.velocity)
         if hand_torque is not None:
             np.copyto(self.hand_torque, hand_torque)
         elif self._hand_applied:
@@ -184,7 +199,12 @@ class BilateralSim:
         apply_hand = hand_torque is not None or self._hand_applied
         self._hand_applied = hand_torque is not None
         model, qi, di, take, copyto = self.model, self._qpos_idx, self._dof_idx, np.take, np.copyto
-        for data, ctrl, tau_e, applied, hand_e, qpos, q_out, qvel, v_out in self._io:
+        everyone = self.active.all()
+        for e, (data, ctrl, tau_e, applied, hand_e, qpos, q_out, qvel, v_out) in enumerate(
+            self._io
+        ):
+            if not everyone and not self.active[e]:
+                continue  # a finished trial: its physics stands still while the others go on
             copyto(ctrl, tau_e)
             if apply_hand:
                 copyto(applied, hand_e)
@@ -194,6 +214,15 @@ class BilateralSim:
         self.tick += 1
         self._quantise()
         return tau
+
+    def _stop_diverged(self) -> None:
+        """Safety stop: freeze every active environment whose true joint speed exceeds the
+        limit or whose state is not finite."""
+        speed = np.abs(self.qvel_true).max(axis=(1, 2))
+        bad = self.active & ~(speed <= self.config.max_joint_speed)  # NaN counts as bad
+        if bad.any():
+            self.active[bad] = False
+            self.stopped_at[bad] = self.tick
 
     def _check(self, velocity: np.ndarray) -> None:
         flat = self._velocity_flat

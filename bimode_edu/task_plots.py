@@ -252,9 +252,10 @@ def plot_demonstration_profiles(demos, span: float = 8.0):
 
 
 def plot_downsampling(ep, length: float = 0.3, velocity_joint: int = 0, torque_joint: int = 1):
-    """A stretch of one demonstration mid-stroke: the 1 kHz observer velocity and RFOB torque, the
-    100 Hz anti-aliased signal, and what plain decimation (every 10th sample) would keep."""
-    from .dataset import downsample
+    """A stretch of one demonstration mid-stroke: the 1 kHz observer velocity and RFOB torque, what
+    plain decimation (every 10th sample) would keep, the policy's input (mean of the last 10 ms,
+    causal) and the targets' zero-phase low-pass."""
+    from .dataset import downsample, period_mean
 
     b = ep.stroke_times
     start = b[0] + 0.2 * (b[1] - b[0])
@@ -270,8 +271,10 @@ def plot_downsampling(ep, length: float = 0.3, velocity_joint: int = 0, torque_j
         x = ep.follower[:, col]
         ax.plot(ep.time[m], x[m], color="0.7", lw=0.8, label="1 kHz as recorded")
         ax.plot(t100[m100], x[::10][m100], "x", color="tab:red", label="every 10th sample")
+        ax.plot(t100[m100], period_mean(x, 10)[m100], "s-", color="tab:green", ms=3,
+                label="input: mean of the last 10 ms")  # fmt: skip
         ax.plot(t100[m100], downsample(x, 10)[m100], "o-", color="tab:blue", ms=3,
-                label="low-pass, then every 10th")  # fmt: skip
+                label="target: zero-phase low-pass, every 10th")  # fmt: skip
         ax.set_title(name)
         ax.set_xlabel("time (s)")
     axes[0].legend(fontsize=7)

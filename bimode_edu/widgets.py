@@ -59,24 +59,19 @@ class PushExplorer(widgets.VBox):
         show_figure(self.output, plot_force_balance(run))
 
 
-class WipingExplorer(widgets.VBox):
-    """Speed and force sliders (directives y_temp, y_phys); each release re-runs a demonstration
-    and redraws its plots and the 3-D view.
+class _DirectiveSliders(widgets.VBox):
+    """Speed and force sliders (directives y_temp, y_phys) and a seed; each release calls
+    :meth:`run`, which simulates a trial and returns (record, status line, figure), and the
+    display is redrawn: status, plot and (``view``) the 3-D scene of the record.
 
     ``view="live"`` shows the meshcat server's viewer (JupyterLab with a running kernel; each run
     re-animates it in place), ``"static"`` embeds a self-contained animation in the output (works
     without a kernel, but puts megabytes into the notebook per run), ``None`` no 3-D view.
-    ``last_episode`` holds the latest :class:`~bimode_edu.episode.Episode`; ``runs`` counts them.
+    ``runs`` counts the trials simulated.
     """
 
-    def __init__(
-        self,
-        y_temp: float = 0.5,
-        y_phys: float = 0.5,
-        seed: int = 0,
-        view: str | None = "live",
-        fps: float = 15.0,
-    ) -> None:
+    def __init__(self, y_temp: float, y_phys: float, seed: int, view: str | None,
+                 fps: float) -> None:  # fmt: skip
         from .demonstrator import check_directive
 
         if view not in ("static", "live", None):
@@ -93,7 +88,6 @@ class WipingExplorer(widgets.VBox):
         self.status = widgets.HTML()
         self.plot = widgets.Output()
         self.scene_output = widgets.Output()
-        self.last_episode = None
         self.runs = 0
         self._scene = None
         controls = widgets.HBox([self.speed, self.force, self.seed])
@@ -105,28 +99,18 @@ class WipingExplorer(widgets.VBox):
     def _on_change(self, change) -> None:
         self.refresh()
 
+    def run(self, y_temp: float, y_phys: float, seed: int) -> tuple[object, str, object]:
+        raise NotImplementedError
+
     def refresh(self) -> None:
-        """Run one demonstration at the sliders' directives and redraw everything."""
-        from .episode import run_episode
-        from .metrics import detect_strokes, physical_feature, temporal_feature
-        from .task_plots import plot_episode
+        """Simulate at the sliders' directives and redraw everything."""
         from .viz import WipingScene
 
-        start = time.perf_counter()
-        ep = run_episode(float(self.speed.value), float(self.force.value), int(self.seed.value),
-                         fps=self.fps)  # fmt: skip
-        wall = time.perf_counter() - start
-        self.last_episode, self.runs = ep, self.runs + 1
-        strokes = detect_strokes(ep.time, ep.theta[:, 1, 0])
-        duration = temporal_feature(strokes)
-        feature = physical_feature(ep.time, ep.tau[:, 1], strokes)
-        contact = ep.in_contact[ep.window(strokes.boundaries[0], strokes.boundaries[-1])].mean()
-        self.status.value = (
-            f"{strokes.count} strokes, {duration:.2f} s each; physical feature {feature:.3f} Nm; "
-            f"pad on the board {100 * contact:.1f} % of the strokes; ink wiped "
-            f"{100 * ep.wiped_fraction:.0f} %; simulated {ep.time[-1]:.1f} s in {wall:.2f} s"
-        )
-        show_figure(self.plot, plot_episode(ep))
+        record, status, fig = self.run(float(self.speed.value), float(self.force.value),
+                                       int(self.seed.value))  # fmt: skip
+        self.runs += 1
+        self.status.value = status
+        show_figure(self.plot, fig)
         if self.view is None:
             return
         if self._scene is None:
@@ -134,7 +118,7 @@ class WipingExplorer(widgets.VBox):
             if self.view == "live":
                 with self.scene_output:
                     display(self._scene.live())
-        self._scene.show_episode(ep)
+        self._scene.show_episode(record)
         if self.view == "static":
             self.scene_output.clear_output(wait=True)
             with self.scene_output:
@@ -147,3 +131,71 @@ class WipingExplorer(widgets.VBox):
             scene.close()
             self._scene = None
         super().close()
+
+
+class WipingExplorer(_DirectiveSliders):
+    """Sliders that re-run a *demonstration* (the scripted operator) at the chosen directives;
+    ``last_episode`` holds the latest :class:`~bimode_edu.episode.Episode`."""
+
+    def __init__(self, y_temp: float = 0.5, y_phys: float = 0.5, seed: int = 0,
+                 view: str | None = "live", fps: float = 15.0) -> None:  # fmt: skip
+        self.last_episode = None
+        super().__init__(y_temp, y_phys, seed, view, fps)
+
+    def run(self, y_temp: float, y_phys: float, seed: int):
+        from .episode import run_episode
+        from .metrics import detect_strokes, physical_feature, temporal_feature
+        from .task_plots import plot_episode
+
+        start = time.perf_counter()
+        ep = run_episode(y_temp, y_phys, seed, fps=self.fps)
+        wall = time.perf_counter() - start
+        self.last_episode = ep
+        strokes = detect_strokes(ep.time, ep.theta[:, 1, 0])
+        duration = temporal_feature(strokes)
+        feature = physical_feature(ep.time, ep.tau[:, 1], strokes)
+        contact = ep.in_contact[ep.window(strokes.boundaries[0], strokes.boundaries[-1])].mean()
+        status = (
+            f"{strokes.count} strokes, {duration:.2f} s each; physical feature {feature:.3f} Nm; "
+            f"pad on the board {100 * contact:.1f} % of the strokes; ink wiped "
+            f"{100 * ep.wiped_fraction:.0f} %; simulated {ep.time[-1]:.1f} s in {wall:.2f} s"
+        )
+        return ep, status, plot_episode(ep)
+
+
+class DirectiveExplorer(_DirectiveSliders):
+    """Sliders for a trained policy: each release runs a closed-loop rollout at that directive
+    and shows it against the demonstrations of the nearest level, in plots and in 3-D.
+
+    ``policy`` is a checkpoint path or a :class:`~bimode_edu.rollout.TrainedPolicy`; ``demos``
+    the demonstrations (``EpisodeData``) to compare with. ``last_rollout`` holds the latest
+    :class:`~bimode_edu.rollout.Rollout`. Further keywords go to ``run_rollout``.
+    """
+
+    def __init__(self, policy, demos=(), y_temp: float = 0.5, y_phys: float = 0.5,
+                 seed: int = 0, view: str | None = "live", fps: float = 15.0,
+                 **rollout_kwargs) -> None:  # fmt: skip
+        from .rollout import TrainedPolicy
+
+        self.policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
+        self.demos, self.rollout_kwargs = list(demos), rollout_kwargs
+        self.last_rollout = None
+        super().__init__(y_temp, y_phys, seed, view, fps)
+
+    def run(self, y_temp: float, y_phys: float, seed: int):
+        from .rollout import run_rollout
+        from .rollout_plots import nearest_demonstrations, plot_rollout
+
+        start = time.perf_counter()
+        r = run_rollout(self.policy, y_temp, y_phys, seed, fps=self.fps, **self.rollout_kwargs)
+        wall = time.perf_counter() - start
+        self.last_rollout = r
+        f = r.features
+        stop = f"; safety stop at {r.safety_stop:.2f} s" if r.safety_stop is not None else ""
+        status = (
+            f"z_c = ({r.z_c[0]:+.2f}, {r.z_c[1]:+.2f}); {f['strokes']} strokes, "
+            f"{f['temporal']:.2f} s each; physical feature {f['physical']:.3f} Nm; ink wiped "
+            f"{100 * r.wiped_fraction:.0f} %; {'success' if r.success else 'no success'}{stop}; "
+            f"simulated {r.time[-1]:.1f} s in {wall:.2f} s wall"
+        )
+        return r, status, plot_rollout(r, nearest_demonstrations(self.demos, y_temp, y_phys))

@@ -49,3 +49,14 @@ def small(tmp_path_factory):
     root = tmp_path_factory.mktemp("demos")
     collect(root, demos_per_condition=1, seed=0, jobs=2, progress=False)
     return root
+
+
+@pytest.fixture(scope="session")
+def quick_run(small, tmp_path_factory):
+    """(config, checkpoint path) of a 40-step quick-preset Bi-MoDe run on ``small``."""
+    from bimode_edu.model import PolicyConfig
+    from bimode_edu.train import train
+
+    out = tmp_path_factory.mktemp("run")
+    config = PolicyConfig.named("bimode", "quick", steps=40)
+    return config, train(config, small, out, seed=0, progress=False, checkpoint_every=10)

@@ -25,13 +25,21 @@ BENCH_KEYS = {
 
 
 def test_bench_json(capsys):
-    assert main(["bench", "--json", "--steps", "40", "--repeats", "1"]) == 0
+    assert main(["bench", "--json", "--steps", "40", "--repeats", "1", "--no-rollouts"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert BENCH_KEYS <= set(result)
     for key in BENCH_KEYS:
         assert result[key] > 0
     ratio = result["sim_steps_per_s_controlled"] / result["sim_steps_per_s_raw"]
     assert result["controller_overhead_ratio"] == pytest.approx(ratio)
+
+
+def test_bench_rollout_figures(quick_run):
+    from bimode_edu.bench import rollout_figures
+
+    result = rollout_figures(quick_run[1])
+    assert {"rollout_1_wall_s", "rollout_45_wall_s"} <= set(result)
+    assert all(v > 0 for v in result.values())
 
 
 def test_bench_rejects_bad_sizes(capsys):

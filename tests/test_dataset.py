@@ -18,6 +18,7 @@ from bimode_edu.dataset import (
     at_policy_rate,
     downsample,
     load_dataset,
+    period_mean,
 )
 from bimode_edu.storage import EpisodeFileError, read_episode
 
@@ -134,6 +135,18 @@ def test_downsampling_keeps_the_motion_and_rejects_what_would_alias():
     assert np.allclose(y[inner, 0], slow[::10][inner], atol=1e-3)
     assert np.abs(y[inner, 1]).max() < 0.005  # < -46 dB
     assert np.abs(fast[::10]).max() > 0.2, "naive decimation would keep it (as an alias)"
+
+
+def test_the_policy_input_is_the_mean_of_the_last_control_period():
+    x = np.arange(25, dtype=float)[:, None] * np.array([1.0, -2.0])  # (25, 2)
+    y = period_mean(x, 10)
+    assert y.shape == (3, 2)
+    assert np.allclose(y[:, 0], [0.0, np.mean(np.arange(1, 11)), np.mean(np.arange(11, 21))])
+    assert np.allclose(y[:, 1], -2 * y[:, 0])
+    # Causal: changing the future leaves every earlier sample as it was.
+    z = x.copy()
+    z[21:] += 100.0
+    assert np.array_equal(period_mean(z, 10)[:3], y)
 
 
 def test_normaliser_floors_std_and_validates():

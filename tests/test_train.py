@@ -6,15 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from bimode_edu.model import PolicyConfig
 from bimode_edu.train import load_checkpoint, load_policy, train
-
-
-@pytest.fixture(scope="module")
-def quick_run(small, tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    config = PolicyConfig.named("bimode", "quick", steps=40)
-    return config, train(config, small, out, seed=0, progress=False, checkpoint_every=10)
 
 
 def test_a_run_ends_with_latent_commands_and_a_loss_log(quick_run):

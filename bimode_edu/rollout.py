@@ -1,0 +1,481 @@
+"""Closed-loop rollouts: the trained policy takes the leader's place and drives the follower.
+
+Every 10 ms (the policy's 100 Hz) the policy reads the follower's state as the dataset records it
+(encoder angle, observer velocity, RFOB torque, (15,)), averaged over the last 10 ms exactly as
+the training inputs are (:func:`~bimode_edu.dataset.period_mean`), and predicts a chunk of the
+leader's next k states (k, 15). At 1 kHz the follower's bilateral law
+(:class:`~bimode_edu.bilateral.FollowerController`) tracks the predicted leader angle and
+velocity and applies the force channel with the predicted leader torque, each interpolated
+linearly between the 100 Hz samples (paper, "Inference"; DESIGN 4). The leader arm in the scene
+becomes a puppet that shows the prediction.
+
+Two ways to turn chunks into a reference (``execution``):
+
+* ``"ensemble"`` (ACT's temporal ensembling): query every step; the reference for a step is the
+  weighted mean of every chunk that predicted it, weights exp(-m i) with i = 0 for the oldest.
+  ACT uses m = 0.01 (older chunks weigh more); m < 0 weighs the newer ones more.
+* ``"chunk"``: query every k steps and play each chunk out open loop.
+
+The defaults were chosen by measurement on the 45 rollouts of the grid with the cpu-preset policy
+(README, "Closed-loop rollouts"): plain chunks and ACT's m = 0.01 round the strokes off before
+the ends (task success 0 % and 11 %); m = -0.05 completes every rollout.
+
+A directive in [0, 1] on each axis maps to the latent command z_c by piecewise-linear
+interpolation between the checkpoint's per-level medians, so levels never demonstrated can be
+asked for. A rollout stops once three strokes are complete (plus the demonstrations' final hold),
+or at its time limit: by default 1.5 x the longest training demonstration.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import time as _time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from .bilateral import BilateralConfig, FollowerController
+from .dataset import POLICY_RATE_HZ, Normalizer
+from .demonstrator import HOLD, check_directive, plan_trial
+from .episode import LEVELS, Episode
+from .metrics import N_STROKES, detect_strokes, state_features
+from .robot import N_JOINTS, ArmIndex, joint_limits
+from .sim import BilateralSim
+from .whiteboard import INK_EVERY, SCENE, STROKE_AMPLITUDE, BoardContact, initial_pose
+
+EXECUTIONS = ("ensemble", "chunk")
+#: Chosen by measurement (see the module docstring and README, "Closed-loop rollouts").
+DEFAULT_EXECUTION = "ensemble"
+#: Temporal-ensembling rate m (per policy step): weights exp(-m i), i = 0 for the oldest chunk.
+#: ACT's 0.01 favours old predictions; -0.05 (newest chunk weighted e^(0.05 (k-1)) = 12 x the
+#: oldest at k = 50) was the best of -0.1 ... 0.01 by task success.
+ENSEMBLE_M = -0.05
+#: Time limit of a rollout, as a multiple of the longest training demonstration.
+TIME_LIMIT_FACTOR = 1.5
+#: The cleaner is kept on the board if the pad touches it for this share of the sweeping.
+CONTACT_SHARE = 0.9
+#: A stroke goes from one end to the other and back: Joint1 swings at least this share of the
+#: demonstrations' nominal 2 x STROKE_AMPLITUDE (0.9 rad).
+MIN_SWING_FRACTION = 0.8
+#: How far (in normalised units, std) the scene's start state may lie from the training data.
+MAX_START_Z = 8.0
+
+
+class TrainedPolicy:
+    """A finished checkpoint ready to drive the follower: model, normaliser, latent commands.
+
+    ``predict(state, z_c)``: follower states (B, 15) and latent commands (B, S), in physical
+    units, to leader chunks (B, k, 15) in physical units.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        from .train import load_policy
+
+        self.path = path
+        self.model, self.normalizer, self.checkpoint = load_policy(path)
+        self.config = self.model.config
+        self.commands = np.asarray(self.checkpoint["latent_commands"], dtype=float)  # (S, 3)
+        self.levels = tuple(self.checkpoint.get("levels", LEVELS))
+        if (
+            self.commands.shape != (self.config.latent_c, len(self.levels))
+            or not np.isfinite(self.commands).all()
+        ):
+            raise ValueError(f"{path}: latent commands {self.commands.shape} are not one finite "
+                             f"value per axis and level {self.levels}")  # fmt: skip
+        self.longest_demonstration_s = self.checkpoint.get("longest_demonstration_s")
+
+    @property
+    def chunk(self) -> int:
+        return self.config.chunk
+
+    def latent(self, y_temp: float, y_phys: float) -> np.ndarray:
+        """z_c (S,) for a directive in [0, 1]^2: piecewise-linear between the level medians."""
+        y = (check_directive("y_temp", y_temp), check_directive("y_phys", y_phys))
+        return np.array([np.interp(y[s], self.levels, self.commands[s]) for s in range(len(y))])
+
+    @torch.no_grad()
+    def predict(self, state: np.ndarray, z_c: np.ndarray) -> np.ndarray:
+        n = self.normalizer
+        s = torch.as_tensor(n.state(np.asarray(state)), dtype=torch.float32)
+        z = torch.as_tensor(np.asarray(z_c), dtype=torch.float32)
+        return n.unaction(self.model.act(s, z).double().numpy())
+
+    def check_scene(self, model: mujoco.MjModel, start: np.ndarray) -> None:
+        """Refuse a checkpoint that does not fit the scene: joint count, and normalisation
+        statistics whose angles lie outside the follower's joint range or far from the start
+        state ``start`` (n, 15)."""
+        index = ArmIndex.of(model)
+        n_joints = index.qpos.shape[1]
+        if self.config.state_dim != 3 * n_joints or self.config.action_dim != 3 * n_joints:
+            raise ValueError(f"{self.path}: the policy's state/action sizes "
+                             f"{self.config.state_dim}/{self.config.action_dim} do not fit the "
+                             f"scene's {n_joints} joints (expected {3 * n_joints})")  # fmt: skip
+        check_normalizer_fits(self.normalizer, joint_limits(model, index)[1], start, self.path)
+
+
+def check_normalizer_fits(
+    normalizer: Normalizer, limits: np.ndarray, start: np.ndarray, name: object = "checkpoint"
+) -> None:
+    """Raise if the mean angle of any joint lies outside ``limits`` (5, 2) rad, or the start
+    state (n, 15) is more than :data:`MAX_START_Z` standard deviations from the training mean."""
+    mean = normalizer.state_mean[:N_JOINTS]
+    for j, (m, (lo, hi)) in enumerate(zip(mean, limits, strict=True)):
+        if not lo <= m <= hi:
+            raise ValueError(f"{name}: normalisation mean of Joint{j + 1} is {m:.3f} rad, outside "
+                             f"the scene's range [{lo:.3f}, {hi:.3f}] rad: trained on another "
+                             "robot or task")  # fmt: skip
+    z = np.abs(normalizer.state(np.asarray(start)))
+    if (z > MAX_START_Z).any():
+        e, d = np.unravel_index(int(np.argmax(z)), z.shape)
+        raise ValueError(f"{name}: the scene's start state lies {z[e, d]:.1f} std from the "
+                         f"training data in state dimension {d} (more than {MAX_START_Z:g}): the "
+                         "normalisation does not fit this scene")  # fmt: skip
+
+
+class ChunkExecutor:
+    """Turns the policy's chunks into one leader reference per 100 Hz step, for B rollouts.
+
+    Step n's chunk predicts steps n+1..n+k. ``"ensemble"``: every step's chunk is added to a ring
+    of future steps with weight exp(-m (k-1-i)) for its entry i (the same, up to a factor that
+    cancels, as ACT's exp(-m age rank) with the oldest chunk weighted 1). ``"chunk"``: a query
+    every k steps, played out in full.
+    """
+
+    def __init__(self, n: int, k: int, execution: str = DEFAULT_EXECUTION,
+                 m: float = ENSEMBLE_M) -> None:  # fmt: skip
+        if execution not in EXECUTIONS:
+            raise ValueError(f"execution = {execution!r}: expected one of {EXECUTIONS}")
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not np.isfinite(m):
+            raise ValueError(f"ensemble m = {m!r}: expected a finite number")
+        self.k, self.execution = k, execution
+        self._num = np.zeros((n, k + 1, 15))  # ring over future steps
+        self._den = np.zeros(k + 1)
+        self._w = np.exp(-m * (k - 1 - np.arange(k)))  # (k,) entry i's weight
+
+    def wants_query(self, step: int) -> bool:
+        return self.execution == "ensemble" or step % self.k == 0
+
+    def add(self, step: int, chunk: np.ndarray) -> None:
+        """Chunk (B, k, 15) predicted at ``step`` for steps step+1..step+k."""
+        slots = (step + 1 + np.arange(self.k)) % (self.k + 1)
+        if self.execution == "chunk":
+            self._num[:, slots] = chunk
+            self._den[slots] = 1.0
+        else:
+            self._num[:, slots] += self._w[None, :, None] * chunk
+            self._den[slots] += self._w
+
+    def target(self, step: int) -> np.ndarray:
+        """(B, 15) reference for ``step``; its slot is freed for step + k + 1."""
+        slot = step % (self.k + 1)
+        if self._den[slot] <= 0:
+            raise RuntimeError(f"no chunk predicted step {step}")
+        out = self._num[:, slot] / self._den[slot]
+        self._num[:, slot] = 0.0
+        self._den[slot] = 0.0
+        return out
+
+
+@dataclass
+class Rollout(Episode):
+    """One closed-loop trial. As :class:`Episode`, with the leader slot (arm 0) holding the
+    policy's reference (what the follower's law used), ``hand`` zero, and ``plan`` the draw of
+    the seed that set the start pose (Joint1 at -amplitude, pad hovering)."""
+
+    z_c: np.ndarray = field(default_factory=lambda: np.zeros(2))  # (S,) latent command
+    execution: str = DEFAULT_EXECUTION
+    time_limit: float = 0.0  # s
+    stopped_early: bool = False  # True: three strokes done before the time limit
+    safety_stop: float | None = None  # s: when the follower left the physical range, if it did
+    wall_s: float = 0.0  # s, the batch's wall time
+    features: dict = field(default_factory=dict)  # strokes, temporal (s), physical (Nm)
+
+    @property
+    def strokes(self):
+        """The first three strokes the detector finds in the follower's Joint1."""
+        return detect_strokes(self.time, self.theta[:, 1, 0], n_max=N_STROKES)
+
+    @property
+    def stroke_swings(self) -> np.ndarray:
+        """(n,) rad: Joint1's range within each detected stroke (end to end is 2 x amplitude)."""
+        b, j1 = self.strokes.boundaries, self.theta[:, 1, 0]
+        return np.array([np.ptp(j1[self.window(lo, hi)]) for lo, hi in itertools.pairwise(b)])
+
+    @property
+    def sweep_contact(self) -> float:
+        """Share of the time from the first stroke's departure to the last one's return (midline
+        crossings) with the pad on the board; NaN before three strokes."""
+        s = self.strokes
+        if s.count < N_STROKES:
+            return float("nan")
+        return float(self.in_contact[self.window(s.up[0], s.down[N_STROKES - 1])].mean())
+
+    @property
+    def success(self) -> bool:
+        """The paper's criterion, made measurable: three wiping strokes completed within the time
+        limit, each from one end to the other and back (a Joint1 swing of at least
+        :data:`MIN_SWING_FRACTION` of the demonstrated 2 x amplitude), with the cleaner kept on the
+        board (touching it for :data:`CONTACT_SHARE` of the sweeping), and no safety stop."""
+        if self.safety_stop is not None or self.strokes.count < N_STROKES:
+            return False
+        full = (self.stroke_swings >= MIN_SWING_FRACTION * 2 * STROKE_AMPLITUDE).all()
+        return bool(full and self.sweep_contact >= CONTACT_SHARE)
+
+
+def _done(t: np.ndarray, joint1: np.ndarray) -> bool:
+    """Three strokes are complete and the final hold has been recorded after the last."""
+    strokes = detect_strokes(t, joint1, n_max=N_STROKES)
+    return strokes.count >= N_STROKES and t[-1] >= strokes.boundaries[-1] + HOLD
+
+
+class PolicyLeader:
+    """The policy as the leader of B followers: a reference every tick, a query every step.
+
+    At tick 10 n + j the reference runs linearly from step n's target to step n+1's; after the
+    tick that opens step n the follower's recorded state is fed to the policy, whose chunk gives
+    (through the :class:`ChunkExecutor`) step n+1's target.
+    """
+
+    def __init__(self, policy: TrainedPolicy, z_c: np.ndarray, start: np.ndarray, per_step: int,
+                 execution: str = DEFAULT_EXECUTION, m: float = ENSEMBLE_M) -> None:  # fmt: skip
+        self.policy, self.z_c, self.per_step = policy, z_c, per_step
+        self.executor = ChunkExecutor(len(z_c), policy.chunk, execution, m)
+        self.current = start.copy()  # (B, 15) the leader starts where the follower rests
+        self.next = start.copy()
+        self.queries = 0
+
+    def reference(self, tick: int) -> np.ndarray:
+        step, j = divmod(tick, self.per_step)
+        if j == 0 and step > 0:
+            self.current = self.next  # the reference has reached this step's target
+        return self.current + (j / self.per_step) * (self.next - self.current)
+
+    def observe(self, tick: int, state: np.ndarray) -> None:
+        """The follower's state (B, 15) after ``tick``; the policy's input at step n is the mean
+        of the last control period, ticks 10 n - 9 .. 10 n (as :func:`~bimode_edu.dataset.
+        period_mean` computes it for training; the first tick is held before the start)."""
+        if tick == 0:
+            self._period = np.repeat(state[:, None], self.per_step, axis=1)  # (B, 10, 15)
+        self._period[:, tick % self.per_step] = state
+        step, j = divmod(tick, self.per_step)
+        if j:
+            return
+        if self.executor.wants_query(step):
+            self.executor.add(step, self.policy.predict(self._period.mean(axis=1), self.z_c))
+            self.queries += 1
+        self.next = self.executor.target(step + 1)
+
+
+class RecordedLeader:
+    """Recorded leader channels (T, B, 15) at 1 kHz, replayed tick by tick (held at the end)."""
+
+    def __init__(self, leader: np.ndarray) -> None:
+        self.leader = np.asarray(leader, dtype=float)
+
+    def reference(self, tick: int) -> np.ndarray:
+        return self.leader[min(tick, len(self.leader) - 1)]
+
+    def observe(self, tick: int, state: np.ndarray) -> None:
+        pass
+
+
+def _closed_loop(plans, make_leader, limit: float, stop_when_done: bool, fps: float,
+                 config: BilateralConfig | None, progress: bool, desc: str,
+                 check=None) -> list[dict]:  # fmt: skip
+    """Run followers under a leader source; one dict of :class:`Rollout` fields per trial."""
+    n = len(plans)
+    sim = BilateralSim(n_envs=n, config=config, scene=SCENE, controller=FollowerController,
+                       safety_stop=True)  # fmt: skip
+    sim.reset(np.stack([initial_pose(-p.amplitude) for p in plans]))
+    ctrl: FollowerController = sim.controller  # type: ignore[assignment]
+    j1, j2 = N_JOINTS, 2 * N_JOINTS
+    state = np.concatenate([ctrl.theta[:, 1], ctrl.velocity[:, 1], ctrl.tau_reac[:, 1]], 1)
+    if check is not None:
+        check(sim.model, state)
+    dt = sim.config.dt
+    leader = make_leader(state.copy(), int(round(1.0 / (POLICY_RATE_HZ * dt))))
+    board = BoardContact(sim)
+    ink = board.ink
+    n_ticks = int(round(limit / dt))
+    shape = (n_ticks, n, 2, N_JOINTS)
+    rec = {k: np.empty(shape) for k in ("theta", "velocity", "tau", "tau_ref", "theta_true")}
+    rec["force"], rec["wiped"] = np.zeros((n_ticks, n, 3)), np.zeros((n_ticks, n))
+    frame_every = max(1, int(round(1.0 / (fps * dt)))) if fps > 0 else n_ticks + 1
+    frames, frame_time, ink_frames = [], [], []
+    end = np.full(n, n_ticks)  # tick at which each trial stopped
+    leader_q, leader_dof = sim.index.qpos[0], sim.index.dof[0]
+    check_every = int(round(0.5 / dt))
+    bar = tqdm(total=n_ticks, disable=not progress, unit="tick", mininterval=0.5, desc=desc)
+    k = 0
+    for k in range(n_ticks):
+        ref = leader.reference(k)  # (B, 15)
+        ctrl.leader_theta[...] = ref[:, :j1]
+        ctrl.leader_velocity[...] = ref[:, j1:j2]
+        ctrl.leader_torque[...] = ref[:, j2:]
+        for e, data in enumerate(sim.datas):  # the leader arm, a puppet, shows the reference
+            data.qpos[leader_q] = ref[e, :j1]
+            data.qvel[leader_dof] = 0.0
+        if k % frame_every == 0:
+            frames.append(np.stack([d.qpos.copy() for d in sim.datas]))
+            frame_time.append(k * dt)
+            ink_frames.append(ink.remaining.copy())
+        rec["theta_true"][k] = sim.theta_true
+        sim.step()
+        rec["theta"][k] = ctrl.theta
+        rec["velocity"][k] = ctrl.velocity
+        rec["tau"][k] = ctrl.tau_reac
+        rec["tau_ref"][k] = ctrl.tau_ref
+        board.update(sim, k)
+        rec["force"][k] = board.force_on_board
+        rec["wiped"][k] = ink.fraction_wiped if k % INK_EVERY == 0 else rec["wiped"][k - 1]
+        state[:, :j1], state[:, j1:j2] = ctrl.theta[:, 1], ctrl.velocity[:, 1]
+        state[:, j2:] = ctrl.tau_reac[:, 1]
+        leader.observe(k, state)
+        bar.update(1)
+        if stop_when_done and (k + 1) % check_every == 0:
+            t = np.arange(k + 1) * dt
+            for e in np.nonzero(sim.active)[0]:
+                if _done(t, rec["theta"][: k + 1, e, 1, 0]):
+                    sim.active[e] = False
+                    end[e] = k + 1
+            if not sim.active.any():
+                break
+    bar.close()
+    stopped = sim.stopped_at >= 0
+    end = np.minimum(np.where(stopped, sim.stopped_at + 1, end), k + 1)
+    ft = np.asarray(frame_time, dtype=float)
+    out = []
+    for e, plan in enumerate(plans):
+        m = int(end[e])
+        nf = max(1, int(np.searchsorted(ft, m * dt)))
+        out.append(dict(
+            plan=plan, time=np.arange(m) * dt, hand=np.zeros((m, N_JOINTS)),
+            **{key: rec[key][:m, e].copy() for key in
+               ("theta", "velocity", "tau", "tau_ref", "theta_true")},
+            contact_force=rec["force"][:m, e].copy(), wiped=rec["wiped"][:m, e].copy(),
+            frames=np.asarray(frames)[:nf, e].copy(), frame_time=ft[:nf].copy(),
+            ink_frames=np.asarray(ink_frames, dtype=bool)[:nf, e].copy(), ink_dots=ink.dots,
+            config=sim.config,
+        ))  # fmt: skip
+    for e, part in enumerate(out):
+        part["safety_stop"] = float(sim.stopped_at[e] * dt) if stopped[e] else None
+        part["stopped_early"] = bool(end[e] < n_ticks and not stopped[e])
+    return out
+
+
+def run_rollouts(
+    policy: TrainedPolicy | str | os.PathLike,
+    trials: Sequence[tuple[float, float, int]],
+    execution: str = DEFAULT_EXECUTION,
+    ensemble_m: float = ENSEMBLE_M,
+    time_limit: float | None = None,
+    duration: float | None = None,
+    fps: float = 30.0,
+    config: BilateralConfig | None = None,
+    progress: bool = False,
+) -> list[Rollout]:
+    """Rollouts side by side, one batched policy forward per 10 ms; each trial is
+    (y_temp, y_phys, seed) with directives in [0, 1].
+
+    A rollout ends once it has completed three strokes and the final hold, or at ``time_limit``
+    (s; default 1.5 x the longest training demonstration). ``duration`` (s) instead runs every
+    rollout exactly that long. Deterministic for a given batch; a trial run in another batch
+    may differ in the last bits of the policy's arithmetic.
+    """
+    policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
+    if not trials:
+        raise ValueError("trials is empty: expected at least one (y_temp, y_phys, seed)")
+    plans = [plan_trial(*t) for t in trials]  # checks the directives and the seed
+    z_c = np.stack([policy.latent(p.y_temp, p.y_phys) for p in plans])  # (B, S)
+    ChunkExecutor(1, policy.chunk, execution, ensemble_m)  # bad options fail before the sim
+    for name, value in (("duration", duration), ("time_limit", time_limit)):
+        if value is not None and (isinstance(value, bool) or not np.isfinite(value) or value <= 0):
+            raise ValueError(f"{name} = {value!r} s: expected a positive number of seconds")
+    if duration is not None:
+        limit = float(duration)
+    elif time_limit is not None:
+        limit = float(time_limit)
+    elif policy.longest_demonstration_s:
+        limit = TIME_LIMIT_FACTOR * float(policy.longest_demonstration_s)
+    else:
+        raise ValueError(f"{policy.path}: no longest_demonstration_s recorded; pass time_limit")
+
+    def make_leader(start, per_step):
+        return PolicyLeader(policy, z_c, start, per_step, execution, ensemble_m)
+
+    started = _time.perf_counter()
+    parts = _closed_loop(
+        plans, make_leader, limit, duration is None, fps, config, progress,
+        f"{len(plans)} rollout{'s' * (len(plans) > 1)}", check=policy.check_scene,
+    )  # fmt: skip
+    wall = _time.perf_counter() - started
+    out = []
+    for e, part in enumerate(parts):
+        r = Rollout(**part, z_c=z_c[e].copy(), execution=execution, time_limit=limit,
+                    wall_s=wall)  # fmt: skip
+        r.features = state_features(r.time, r.follower_state)
+        out.append(r)
+    return out
+
+
+def replay_leader(episode: Episode, fps: float = 0.0) -> Episode:
+    """Re-run a demonstration's follower with its recorded leader channels as the reference.
+
+    The follower's law uses nothing of the leader but these channels, so this reproduces the
+    demonstration's follower (a check that :class:`FollowerController` is the follower's half of
+    the four-channel law, and that a policy predicting them exactly would succeed)."""
+    leader = episode.leader_state[:, None]  # (T, 1, 15)
+    parts = _closed_loop([episode.plan], lambda start, per_step: RecordedLeader(leader),
+                         len(episode.time) * episode.dt, False, fps, episode.config, False,
+                         "replay")  # fmt: skip
+    part = parts[0]
+    if part.pop("safety_stop") is not None:
+        raise RuntimeError("the replayed follower left the physical range")
+    part.pop("stopped_early")
+    return Episode(**part)
+
+
+def run_rollout(
+    policy: TrainedPolicy | str | os.PathLike,
+    y_temp: float,
+    y_phys: float,
+    seed: int = 0,
+    **kwargs,
+) -> Rollout:
+    """One rollout at directives (``y_temp``, ``y_phys``); keywords as :func:`run_rollouts`."""
+    return run_rollouts(policy, [(y_temp, y_phys, seed)], **kwargs)[0]
+
+
+def rollout_grid(
+    policy: TrainedPolicy | str | os.PathLike,
+    seeds: Sequence[int] = range(5),
+    levels: Sequence[float] = LEVELS,
+    progress: bool = False,
+    **kwargs,
+) -> list[Rollout]:
+    """Every (y_temp, y_phys) of ``levels`` x ``seeds`` (speed-major, as :func:`run_grid`), one
+    batch per speed level (rollouts in a batch last about as long)."""
+    policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
+    out: list[Rollout] = []
+    for yt in levels:
+        batch = [(yt, yp, int(s)) for yp in levels for s in seeds]
+        out += run_rollouts(policy, batch, progress=progress, **kwargs)
+    return out
+
+
+def summarise_rollouts(rollouts: Sequence[Rollout]) -> dict:
+    """TSR and per-level features (mean, std, n), grouped as the demonstrations are."""
+    from .metrics import summarise_levels
+
+    rows = [{"y_temp": r.plan.y_temp, "y_phys": r.plan.y_phys, **r.features} for r in rollouts]
+    return {
+        "tsr": float(np.mean([r.success for r in rollouts])),
+        "n": len(rollouts),
+        "levels": summarise_levels(rows),
+        "rows": rows,
+    }

@@ -1,0 +1,39 @@
+"""The closed-loop claims of the cpu-preset Bi-MoDe policy (minutes of work: opt in).
+
+Set ``BIMODE_EDU_CPU_CHECKPOINT`` to a finished cpu-preset Bi-MoDe checkpoint, e.g. the one
+``bimode-edu train`` writes to ``out/train/bimode-cpu-s0/checkpoint.pt``.
+``bimode-edu rollout --grid`` measures the same figures and writes them to ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from bimode_edu.episode import LEVELS
+from bimode_edu.rollout import TrainedPolicy, rollout_grid, summarise_rollouts
+
+CHECKPOINT = os.environ.get("BIMODE_EDU_CPU_CHECKPOINT")
+pytestmark = pytest.mark.skipif(
+    not CHECKPOINT, reason="set BIMODE_EDU_CPU_CHECKPOINT to a cpu-preset Bi-MoDe checkpoint"
+)
+
+
+@pytest.fixture(scope="module")
+def grid():
+    policy = TrainedPolicy(CHECKPOINT)
+    assert policy.config.preset == "cpu" and policy.config.name == "bimode"
+    return summarise_rollouts(rollout_grid(policy, seeds=range(5), fps=0))
+
+
+def test_the_cpu_policy_completes_three_strokes_in_nine_of_ten_rollouts(grid):
+    assert grid["n"] == 45
+    assert grid["tsr"] >= 0.9, grid["tsr"]
+
+
+def test_directives_move_the_features_monotonically(grid):
+    t = [grid["levels"]["temporal"][v]["mean"] for v in LEVELS]
+    p = [grid["levels"]["physical"][v]["mean"] for v in LEVELS]
+    assert t[0] > t[1] > t[2], t
+    assert p[0] < p[1] < p[2], p
