@@ -17,8 +17,8 @@ Two ways to turn chunks into a reference (``execution``):
 * ``"chunk"``: query every k steps and play each chunk out open loop.
 
 The defaults were chosen by measurement on the 45 rollouts of the grid with the cpu-preset policy
-(README, "Closed-loop rollouts"): plain chunks and ACT's m = 0.01 round the strokes off before
-the ends (task success 0 % and 11 %); m = -0.05 completes every rollout.
+(README, "Closed-loop rollouts"): plain chunks complete no stroke, ACT's m = 0.01 lags and rounds
+the strokes off before the ends (task success 0 % and 42 %); m = -0.05 completes every rollout.
 
 A directive in [0, 1] on each axis maps to the latent command z_c by piecewise-linear
 interpolation between the checkpoint's per-level medians, so levels never demonstrated can be
