@@ -247,7 +247,6 @@ class PolicyLeader:
         self.executor = ChunkExecutor(len(z_c), policy.chunk, execution, m)
         self.current = start.copy()  # (B, 15) the leader starts where the follower rests
         self.next = start.copy()
-        self.queries = 0
 
     def reference(self, tick: int) -> np.ndarray:
         step, j = divmod(tick, self.per_step)
@@ -267,7 +266,6 @@ class PolicyLeader:
             return
         if self.executor.wants_query(step):
             self.executor.add(step, self.policy.predict(self._period.mean(axis=1), self.z_c))
-            self.queries += 1
         self.next = self.executor.target(step + 1)
 
 
@@ -349,6 +347,8 @@ def _closed_loop(plans, make_leader, limit: float, stop_when_done: bool, fps: fl
     stopped = sim.stopped_at >= 0
     end = np.minimum(np.where(stopped, sim.stopped_at + 1, end), k + 1)
     ft = np.asarray(frame_time, dtype=float)
+    all_frames = np.asarray(frames)  # (F, B, nq), converted once for every trial
+    all_ink = np.asarray(ink_frames, dtype=bool)  # (F, B, n_dots)
     out = []
     for e, plan in enumerate(plans):
         m = int(end[e])
@@ -358,8 +358,8 @@ def _closed_loop(plans, make_leader, limit: float, stop_when_done: bool, fps: fl
             **{key: rec[key][:m, e].copy() for key in
                ("theta", "velocity", "tau", "tau_ref", "theta_true")},
             contact_force=rec["force"][:m, e].copy(), wiped=rec["wiped"][:m, e].copy(),
-            frames=np.asarray(frames)[:nf, e].copy(), frame_time=ft[:nf].copy(),
-            ink_frames=np.asarray(ink_frames, dtype=bool)[:nf, e].copy(), ink_dots=ink.dots,
+            frames=all_frames[:nf, e].copy(), frame_time=ft[:nf].copy(),
+            ink_frames=all_ink[:nf, e].copy(), ink_dots=ink.dots,
             config=sim.config,
         ))  # fmt: skip
     for e, part in enumerate(out):

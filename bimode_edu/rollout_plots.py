@@ -10,7 +10,7 @@ import numpy as np
 
 from .episode import LEVELS
 from .metrics import detect_strokes, state_features
-from .task_plots import FORCE_NAMES, SPEED_NAMES, level_colour, smooth
+from .task_plots import FORCE_NAMES, SPEED_NAMES, smooth
 
 
 def nearest_level(y: float, levels: Sequence[float] = LEVELS) -> float:
@@ -94,8 +94,3 @@ def plot_adherence(rollouts: Sequence, demos: Sequence = ()):
     fig.suptitle(f"{len(rollouts)} rollouts ({missing} without three strokes)", fontsize=10)
     fig.tight_layout()
     return fig
-
-
-def level_colours(rollouts: Sequence) -> list[str]:
-    """A colour per rollout by its force directive (the palette of the task figures)."""
-    return [level_colour(nearest_level(r.labels[1])) for r in rollouts]
