@@ -243,6 +243,54 @@ def _rollout(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evaluate(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .evaluation import EvaluationSettings, evaluate_policy, find_dataset
+    from .files import provenance, save_figure, write_json
+    from .results_plots import plot_adherence_grid
+    from .train import load_checkpoint
+
+    settings = EvaluationSettings(seeds=args.seeds, execution=args.execution,
+                                  time_limit=args.time_limit)  # fmt: skip
+    state = load_checkpoint(args.checkpoint)
+    dataset = args.dataset or find_dataset(state, args.checkpoint)
+    result = evaluate_policy(args.checkpoint, dataset, settings, progress=not args.no_progress)
+    out = Path(args.out)
+    fig = plot_adherence_grid({state["config"]["name"]: [result]}, result["reference"])
+    save_figure(fig, out / "adherence.png")
+    plt.close(fig)
+    write_json(out / "metrics.json", {**result, **provenance()}, strict=True)
+    lines = [f"TSR {result['successes']}/{result['n']} ({result['three_strokes']} with three "
+             f"strokes) in {result['wall_s']:.0f} s"]  # fmt: skip
+    for axis, m in result["axes"].items():
+        lines.append(f"{axis}: MDE {m['mde']:.3f}, slope ratio {m['slope_ratio']:.3f}, original "
+                     f"MDE {m['mde_original']:.3f}")  # fmt: skip
+    print("; ".join(lines))
+    print(f"wrote metrics.json, adherence.png to {out}/")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .reproduce import reproduce
+
+    record = reproduce(args.preset, args.seeds, args.out, progress=not args.no_progress,
+                       command="bimode-edu " + " ".join(sys.argv[1:]))  # fmt: skip
+    stages = record["provenance"]["stages"]
+    print("wall time by stage: " + ", ".join(
+        f"{k} {v['wall_s']:.0f} s ({v['from_cache']}/{v['items']} cached)"
+        for k, v in stages.items()))  # fmt: skip
+    print(f"wrote {len(record['files'])} files to {Path(args.out) / args.preset}/ "
+          f"(table.md, table.json, figures, HTML, provenance.json)")  # fmt: skip
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
@@ -319,6 +367,40 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--out", default="out/rollout", help="output folder (default out/rollout)")
     ro.add_argument("--no-progress", action="store_true", help="hide progress bars")
     ro.set_defaults(func=_rollout)
+    ev = sub.add_parser(
+        "evaluate",
+        help="the paper's evaluation of one checkpoint: TSR, MDE and "
+        "slope ratio per axis against the demonstrations' reference lines",
+    )
+    ev.add_argument("--checkpoint", required=True, help="a finished training run (checkpoint.pt)")
+    ev.add_argument(
+        "--dataset",
+        default=None,
+        help="its demonstrations (default: found in the cache by its dataset key)",
+    )
+    ev.add_argument("--seeds", type=int, default=5, help="rollouts per condition (default 5)")
+    ev.add_argument("--execution", default="ensemble", help="ensemble (default) or chunk")
+    ev.add_argument(
+        "--time-limit", type=float, default=None, help="s (default 1.5 x the longest demonstration)"
+    )
+    ev.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
+    ev.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    ev.set_defaults(func=_evaluate)
+    rep = sub.add_parser(
+        "reproduce",
+        help="the whole experiment: collect, train the 2 x 2 "
+        "ablation, evaluate, write results/PRESET/ (resumable)",
+    )
+    rep.add_argument(
+        "--preset",
+        default="cpu",
+        choices=("quick", "cpu", "paper"),
+        help="model size: quick (CI), cpu (default, minutes per run) or paper (GPU)",
+    )
+    rep.add_argument("--seeds", type=int, default=1, help="training seeds per configuration")
+    rep.add_argument("--out", default="results", help="results root (default results/)")
+    rep.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    rep.set_defaults(func=_reproduce)
     bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument("--steps", type=int, default=4000, help="ticks per timed run (default 4000)")

@@ -33,6 +33,26 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
+@contextlib.contextmanager
+def file_lock(path: str | os.PathLike) -> Iterator[None]:
+    """Hold an exclusive advisory lock on ``path`` (created if absent) for the block, so that two
+    processes doing the same cached work take turns and the second finds the first's results.
+    Where ``fcntl`` is missing (Windows) the block runs unlocked."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on Linux or macOS
+        yield
+        return
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 def atomic_write(path: str | os.PathLike, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     with atomic_path(path) as tmp:
@@ -60,9 +80,13 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
     return atomic_write(path, buffer.getvalue())
 
 
-def write_json(path: str | os.PathLike, obj: Any) -> Path:
-    """Pretty JSON, atomically."""
-    return atomic_write(path, json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
+def write_json(path: str | os.PathLike, obj: Any, strict: bool = False) -> Path:
+    """Pretty JSON, atomically. ``strict``: NaN and infinities become ``null``, so that the file
+    is standard JSON (for browsers and other languages) rather than Python's extension."""
+    if strict:
+        obj = json.loads(json.dumps(obj, default=_jsonable), parse_constant=lambda _: None)
+    return atomic_write(path, json.dumps(obj, indent=2, sort_keys=False, default=_jsonable,
+                                         allow_nan=not strict) + "\n")  # fmt: skip
 
 
 def _jsonable(obj: Any) -> Any:

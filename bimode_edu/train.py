@@ -248,27 +248,43 @@ def load_policy(path: str | os.PathLike, expect: str | None = None):
     return model, Normalizer.from_dict(state["normalizer"]), state
 
 
+def policy_dir(config: PolicyConfig, seed: int, dataset: str | os.PathLike) -> Path:
+    """The cache folder of this configuration and seed trained on ``dataset``: keyed by the
+    policy config, the seed, the dataset folder's key and the checkpoint format."""
+    import hashlib
+    import json
+
+    from .collect import cache_root
+
+    key_text = json.dumps({"config": config.to_dict(), "seed": seed, "dataset": Path(dataset).name,
+                           "format": CHECKPOINT_FORMAT}, sort_keys=True)  # fmt: skip
+    key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
+    return cache_root() / "policies" / f"{config.name}-{config.preset}-{key}"
+
+
+def finished(path: str | os.PathLike) -> bool:
+    """Whether ``path`` holds a readable checkpoint of a training run that finished."""
+    try:
+        return Path(path).is_file() and "latent_commands" in load_checkpoint(path)
+    except ValueError:
+        return False
+
+
 def ensure_policy(
     config: PolicyConfig, seed: int = 0, demos_per_condition: int = 5, progress: bool = True
 ) -> Path:
     """The checkpoint of this configuration and seed on the cached dataset: loaded if a finished
-    run is cached, trained (or resumed, if a run was stopped) otherwise. Keyed by the policy
-    config, the seed and the dataset key."""
-    import hashlib
-    import json
-
-    from .collect import cache_root, ensure_dataset
+    run is cached, trained (or resumed, if a run was stopped) otherwise (:func:`policy_dir`)."""
+    from .collect import ensure_dataset
 
     dataset = ensure_dataset(demos_per_condition, progress=progress)
-    key_text = json.dumps({"config": config.to_dict(), "seed": seed, "dataset": dataset.name,
-                           "format": CHECKPOINT_FORMAT}, sort_keys=True)  # fmt: skip
-    key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
-    out = cache_root() / "policies" / f"{config.name}-{config.preset}-{key}"
+    out = policy_dir(config, seed, dataset)
     path = out / "checkpoint.pt"
+    if finished(path):
+        return path
     if path.is_file():
         try:
-            if "latent_commands" in load_checkpoint(path):
-                return path
+            load_checkpoint(path)
         except ValueError:  # unreadable (e.g. cut off mid-write by an old version): start over
             import shutil
 

@@ -1,0 +1,454 @@
+"""The paper's evaluation of one trained policy (paper, "Evaluation Metrics"; DESIGN 7).
+
+Nine conditions x five rollouts; per rollout the stroke count, the temporal feature (s per
+stroke) and the physical feature (median Joint2/3 torque per stroke, Nm). Trials are grouped by
+the commanded level of the axis under evaluation (pooling the other), a line y = c x + d is fitted
+to the group means, and compared with the demonstrations' reference line y = a x + b: MDE (with
+the paper's common normaliser R, and the original per-coefficient one) and the slope ratio c / a.
+
+Two studies the paper leaves open are computed here too:
+
+* **cross-axis interference** (:func:`interference`): how much the physical feature moves when
+  only the speed directive changes, and the stroke duration when only the force directive
+  changes, as a fraction of the demonstrated range of that feature;
+* **unseen levels** (:func:`unseen_levels`): directives 0.25 and 0.75, never demonstrated,
+  reached by interpolating the latent commands; their realised features against the reference
+  line and against the policy's own line through the trained levels.
+
+An evaluation refuses a checkpoint that was not trained on the dataset whose reference lines it
+is measured against (:func:`check_checkpoint_matches`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .dataset import Demonstrations, Normalizer, at_policy_rate, load_dataset
+from .episode import LEVELS
+from .files import sha256_file, write_json
+from .metrics import Line, compare_lines, fit_line, reference_lines, state_features
+from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, TrainedPolicy, run_rollouts
+
+EVALUATION_FORMAT = "bimode-edu-evaluation/1"
+#: Directive levels never demonstrated, asked for by the unseen-levels study.
+UNSEEN_LEVELS = (0.25, 0.75)
+#: Relative tolerance when a checkpoint's normalisation is compared with one refitted on the
+#: dataset (float32 round trips stay far inside it; another dataset does not).
+NORMALIZER_RTOL = 1e-6
+#: How closely reference.json must agree with the lines refitted from the episodes.
+REFERENCE_ATOL = 1e-9
+AXES = (("temporal", "y_temp", "y_phys", "s"), ("physical", "y_phys", "y_temp", "Nm"))
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    """How the rollouts of an evaluation are run; part of the evaluation's cache key."""
+
+    seeds: int = 5  # rollouts per condition (start-pose draws 0 .. seeds - 1)
+    execution: str = DEFAULT_EXECUTION
+    ensemble_m: float = ENSEMBLE_M
+    time_limit: float | None = None  # s; None: 1.5 x the longest training demonstration
+
+    def __post_init__(self) -> None:
+        if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
+            raise ValueError(
+                f"seeds = {self.seeds!r}: expected a positive integer (rollouts per condition)"
+            )
+        if self.time_limit is not None and not (
+            np.isfinite(self.time_limit) and self.time_limit > 0
+        ):
+            raise ValueError(f"time_limit = {self.time_limit!r} s: expected a positive number")
+
+    def rollout_options(self) -> dict:
+        out = {"execution": self.execution, "ensemble_m": self.ensemble_m}
+        if self.time_limit is not None:
+            out["time_limit"] = self.time_limit
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# The reference and the checks that tie a checkpoint to it
+# --------------------------------------------------------------------------------------------
+def demonstration_rows(demos: Demonstrations) -> list[dict]:
+    """Per demonstration: directives, seed, stroke count and both features."""
+    return [
+        {
+            "y_temp": float(e.y_temp),
+            "y_phys": float(e.y_phys),
+            "seed": int(e.seed),
+            **state_features(e.time, e.follower),
+        }
+        for e in demos.episodes
+    ]
+
+
+def dataset_reference(demos: Demonstrations) -> dict[str, Line]:
+    """The demonstrations' two reference lines, refitted from the episodes and checked against
+    the dataset's ``reference.json`` (a stale or edited file is refused, naming the axis)."""
+    lines = reference_lines(demonstration_rows(demos))
+    path = Path(demos.root) / "reference.json"
+    if not path.is_file():
+        raise ValueError(f"{path}: missing; the dataset has no recorded reference lines")
+    stored = json.loads(path.read_text())["lines"]
+    for axis, line in lines.items():
+        s = stored.get(axis, {})
+        for key, value in (("a", line.slope), ("b", line.intercept), ("R", line.spread)):
+            if key not in s or not np.isclose(s[key], value, rtol=0, atol=REFERENCE_ATOL):
+                raise ValueError(
+                    f"{path}: {axis} reference {key} = {s.get(key)!r} does not "
+                    f"match {value:.6g} refitted from the episodes; the file is "
+                    "stale or was edited"
+                )
+    return lines
+
+
+def check_checkpoint_matches(state: dict, demos: Demonstrations, name: object = "checkpoint"):
+    """Refuse a checkpoint trained on another dataset: its dataset key, and its normalisation
+    statistics refitted on its own training episodes of ``demos``, must both agree."""
+    key = demos.manifest.get("dataset_key")
+    if state.get("dataset_key") != key:
+        raise ValueError(
+            f"{name}: trained on dataset {state.get('dataset_key')!r}, but the "
+            f"reference lines come from dataset {key!r} ({demos.root}); evaluate "
+            "against the dataset it was trained on"
+        )
+    train_idx = state.get("train_episodes") or []
+    if not train_idx or max(train_idx) >= len(demos):
+        raise ValueError(
+            f"{name}: its training episodes {train_idx[:3]}... are not episodes of "
+            f"{demos.root} ({len(demos)} episodes)"
+        )
+    eps = [at_policy_rate(demos.episodes[i]) for i in train_idx]
+    refit = Normalizer.fit([e[1] for e in eps], [e[2] for e in eps]).to_dict()
+    saved = state["normalizer"]
+    for field, values in refit.items():
+        got = np.asarray(saved[field], dtype=float)
+        bad = ~np.isclose(got, values, rtol=NORMALIZER_RTOL, atol=0)
+        if bad.any():
+            d = int(np.argmax(bad))
+            raise ValueError(
+                f"{name}: normalisation {field}[{d}] = {got[d]:.6g}, but the "
+                f"dataset's training episodes give {values[d]:.6g}; the checkpoint's "
+                "statistics do not match this dataset"
+            )
+
+
+def find_dataset(state: dict, name: object = "checkpoint") -> Path:
+    """The cached dataset a checkpoint was trained on (found by its dataset key)."""
+    from .collect import cache_root
+
+    key = state.get("dataset_key")
+    for manifest in sorted((cache_root() / "datasets").glob("*/manifest.json")):
+        try:
+            if json.loads(manifest.read_text()).get("dataset_key") == key:
+                return manifest.parent
+        except json.JSONDecodeError:
+            continue
+    raise ValueError(
+        f"{name}: its dataset {key!r} is not in the cache "
+        f"({cache_root() / 'datasets'}); pass the dataset folder (--dataset)"
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Metrics from per-trial rows
+# --------------------------------------------------------------------------------------------
+def _nan_axis(reason: str) -> dict:
+    keys = (
+        "mde",
+        "mde_original",
+        "mde_original_slope_term",
+        "mde_original_intercept_term",
+        "slope_ratio",
+    )
+    return {**{k: float("nan") for k in keys}, "line": None, "note": reason}
+
+
+def axis_metrics(rows: Sequence[dict], reference: dict[str, Line]) -> dict[str, dict]:
+    """Per axis: the fitted line of the trials and MDE / slope ratio against the reference.
+    An axis with a level at which no trial completed three strokes has no line (NaN metrics)."""
+    out = {}
+    for feature, label, _, _ in AXES:
+        try:
+            line = fit_line([r[label] for r in rows], [r[feature] for r in rows])
+        except ValueError as err:
+            out[feature] = _nan_axis(str(err))
+            continue
+        out[feature] = {**compare_lines(reference[feature], line), "line": line.to_dict()}
+    return out
+
+
+def _cell_means(rows: Sequence[dict], feature: str, own: str, other: str) -> dict:
+    """Mean feature per (own level, other level) cell, NaN where no trial has one."""
+    cells: dict[tuple[float, float], list[float]] = {}
+    for r in rows:
+        cells.setdefault((r[own], r[other]), []).append(r[feature])
+    return {
+        k: float(np.nanmean(v)) if np.isfinite(v).any() else float("nan") for k, v in cells.items()
+    }
+
+
+def interference(rows: Sequence[dict], reference: dict[str, Line]) -> dict[str, dict]:
+    """Cross-axis interference on the grid of trials.
+
+    ``physical_by_speed``: at each force level, the physical feature at the fastest directive
+    minus at the slowest, averaged over force levels and divided by the demonstrated physical
+    range |a_phys| (the reference line's rise from level 0 to 1); ``temporal_by_force`` likewise
+    for the stroke duration as the force directive goes from weakest to strongest. ``fraction``
+    is signed (positive: the feature rises with the other directive); ``range_fraction`` is the
+    mean of max - min over the other directive's levels, which also catches a non-monotonic
+    effect. 0 means none; 1 means as large as the directive's own effect.
+    """
+    out = {}
+    for feature, own, other, unit in AXES:
+        cells = _cell_means(rows, feature, own, other)
+        own_levels = sorted({k[0] for k in cells})
+        other_levels = sorted({k[1] for k in cells})
+        span = abs(reference[feature].slope)
+        deltas, ranges = [], []
+        for v in own_levels:
+            m = np.array([cells.get((v, u), np.nan) for u in other_levels])
+            deltas.append(m[-1] - m[0])
+            ranges.append(np.nanmax(m) - np.nanmin(m) if np.isfinite(m).any() else np.nan)
+        delta, rng = float(np.mean(deltas)), float(np.mean(ranges))  # NaN if any cell is
+        name = f"{feature}_by_{'speed' if other == 'y_temp' else 'force'}"
+        out[name] = {
+            "change": delta,
+            "unit": unit,
+            "fraction": delta / span,
+            "range_fraction": rng / span,
+            "demonstrated_range": span,
+            "per_level": dict(zip(map(str, own_levels), map(float, deltas), strict=True)),
+        }
+    return out
+
+
+def success_rate(rows: Sequence[dict]) -> dict:
+    """TSR (our measurable success criterion) and the paper's bare 'three strokes' count."""
+    n = len(rows)
+    return {
+        "tsr": float(np.mean([r["success"] for r in rows])),
+        "n": n,
+        "successes": int(sum(r["success"] for r in rows)),
+        "three_strokes": int(sum(r["strokes"] >= 3 for r in rows)),
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Rollouts
+# --------------------------------------------------------------------------------------------
+def rollout_rows(
+    policy: TrainedPolicy,
+    trials: Sequence[tuple[float, float, int]],
+    settings: EvaluationSettings,
+    progress: bool = False,
+) -> list[dict]:
+    """Rollouts of ``trials`` (y_temp, y_phys, seed), one batch per speed directive (rollouts in
+    a batch last about as long); per trial its directives, seed, features and outcome."""
+    rows = []
+    for yt in sorted({t[0] for t in trials}):
+        batch = [t for t in trials if t[0] == yt]
+        for r in run_rollouts(
+            policy, batch, fps=0, progress=progress, **settings.rollout_options()
+        ):
+            rows.append(
+                {
+                    "y_temp": r.plan.y_temp,
+                    "y_phys": r.plan.y_phys,
+                    "seed": r.seed,
+                    **r.features,
+                    "success": r.success,
+                    "sweep_contact": r.sweep_contact,
+                    "wiped": r.wiped_fraction,
+                    "safety_stop": r.safety_stop,
+                    "simulated_s": float(r.time[-1]),
+                }
+            )
+    return rows
+
+
+def _prepare(checkpoint, dataset) -> tuple[Demonstrations, TrainedPolicy, dict[str, Line]]:
+    """The dataset, the policy (checked against it), and the reference lines."""
+    demos = load_dataset(dataset)
+    policy = TrainedPolicy(checkpoint)
+    check_checkpoint_matches(policy.checkpoint, demos, checkpoint)
+    return demos, policy, dataset_reference(demos)
+
+
+def evaluate_policy(
+    checkpoint: str | os.PathLike,
+    dataset: str | os.PathLike,
+    settings: EvaluationSettings | None = None,
+    progress: bool = False,
+) -> dict:
+    """The paper's evaluation of one checkpoint against the dataset it was trained on.
+
+    Returns the metrics record written as ``metrics.json``: per-trial rows, TSR, per-axis line,
+    MDE and slope ratio, interference, the reference lines, settings and provenance.
+    """
+    settings = settings or EvaluationSettings()
+    demos, policy, reference = _prepare(checkpoint, dataset)
+    trials = [(yt, yp, s) for yt in LEVELS for yp in LEVELS for s in range(settings.seeds)]
+    start = time.perf_counter()
+    rows = rollout_rows(policy, trials, settings, progress)
+    return {
+        "format": EVALUATION_FORMAT,
+        "checkpoint": str(checkpoint),
+        "checkpoint_sha256": sha256_file(checkpoint),
+        "config": policy.config.to_dict(),
+        "train_seed": int(policy.checkpoint["seed"]),
+        "dataset_key": demos.manifest["dataset_key"],
+        "settings": asdict(settings),
+        "reference": {k: v.to_dict() for k, v in reference.items()},
+        **success_rate(rows),
+        "axes": axis_metrics(rows, reference),
+        "interference": interference(rows, reference),
+        "rows": rows,
+        "wall_s": time.perf_counter() - start,
+    }
+
+
+def unseen_levels(
+    checkpoint: str | os.PathLike,
+    dataset: str | os.PathLike,
+    trained_rows: Sequence[dict],
+    settings: EvaluationSettings | None = None,
+    levels: Sequence[float] = UNSEEN_LEVELS,
+    progress: bool = False,
+) -> dict:
+    """Directives never demonstrated, on each axis in turn with the other at its trained levels.
+
+    Per axis and unseen level: the realised group mean against the reference line's value and
+    against the policy's own line through the trained levels (errors in units of the
+    reference's R), and the MDE of the line refitted through all five levels.
+    """
+    settings = settings or EvaluationSettings()
+    for v in levels:
+        if not 0.0 < v < 1.0 or v in LEVELS:
+            raise ValueError(f"unseen level {v!r}: expected a level in (0, 1) not among {LEVELS}")
+    _, policy, reference = _prepare(checkpoint, dataset)
+    trials = sorted(
+        {(u, o, s) for u in levels for o in LEVELS for s in range(settings.seeds)}
+        | {(o, u, s) for u in levels for o in LEVELS for s in range(settings.seeds)}
+    )
+    start = time.perf_counter()
+    rows = rollout_rows(policy, trials, settings, progress)
+    trained = axis_metrics(trained_rows, reference)
+    out = {
+        "levels": list(levels),
+        "rows": rows,
+        "axes": {},
+        "trained": {
+            k: {"mde": v["mde"], "slope_ratio": v["slope_ratio"]} for k, v in trained.items()
+        },
+    }
+    for feature, own, other, unit in AXES:
+        axis_rows = [r for r in rows if r[own] in levels and r[other] in LEVELS]
+        ref = reference[feature]
+        own_line = trained[feature]["line"]
+        per_level = {}
+        for v in levels:
+            y = np.array([r[feature] for r in axis_rows if r[own] == v], dtype=float)
+            mean = float(np.nanmean(y)) if np.isfinite(y).any() else float("nan")
+            entry = {
+                "mean": mean,
+                "std": float(np.nanstd(y)) if np.isfinite(y).any() else float("nan"),
+                "n": int(np.isfinite(y).sum()),
+                "reference": float(ref(v)),
+                "error_vs_reference_R": (mean - float(ref(v))) / ref.spread,
+            }
+            if own_line is not None:
+                pred = own_line["a"] * v + own_line["b"]
+                entry.update(trained_line=pred, error_vs_trained_line_R=(mean - pred) / ref.spread)
+            per_level[str(v)] = entry
+        pooled = list(trained_rows) + axis_rows
+        out["axes"][feature] = {
+            "unit": unit,
+            "per_level": per_level,
+            "with_unseen": axis_metrics(pooled, reference)[feature],
+        }
+    out["wall_s"] = time.perf_counter() - start
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Cache: finished evaluations are reused (reproduce is stage by stage resumable)
+# --------------------------------------------------------------------------------------------
+def evaluation_key(
+    checkpoint: str | os.PathLike,
+    dataset: str | os.PathLike,
+    settings: EvaluationSettings,
+    kind: str,
+) -> str:
+    """Key of an evaluation: the checkpoint's bytes, the dataset, the settings and the kind."""
+    text = json.dumps(
+        {
+            "checkpoint": sha256_file(checkpoint),
+            "dataset": Path(dataset).name,
+            "settings": asdict(settings),
+            "kind": kind,
+            "format": EVALUATION_FORMAT,
+        },
+        sort_keys=True,
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def evaluation_path(
+    checkpoint: str | os.PathLike,
+    dataset: str | os.PathLike,
+    settings: EvaluationSettings,
+    kind: str,
+) -> Path:
+    """Where the cache keeps an evaluation of ``kind`` ("grid", "unseen")."""
+    from .collect import cache_root
+
+    key = evaluation_key(checkpoint, dataset, settings, kind)
+    return cache_root() / "evaluations" / f"{key}-{kind}.json"
+
+
+def _cached(path: Path, compute) -> dict:
+    """The JSON at ``path`` if it is there; otherwise ``compute()``, written there atomically."""
+    if path.is_file():
+        return json.loads(path.read_text())
+    result = compute()
+    write_json(path, result)
+    return result
+
+
+def ensure_evaluation(
+    checkpoint: str | os.PathLike,
+    dataset: str | os.PathLike,
+    settings: EvaluationSettings | None = None,
+    progress: bool = False,
+) -> dict:
+    """:func:`evaluate_policy`, loaded from the cache when this checkpoint was evaluated with
+    these settings before; written to the cache otherwise."""
+    settings = settings or EvaluationSettings()
+    return _cached(
+        evaluation_path(checkpoint, dataset, settings, "grid"),
+        lambda: evaluate_policy(checkpoint, dataset, settings, progress),
+    )
+
+
+def ensure_unseen(
+    checkpoint: str | os.PathLike,
+    dataset: str | os.PathLike,
+    trained_rows: Sequence[dict],
+    settings: EvaluationSettings | None = None,
+    progress: bool = False,
+) -> dict:
+    """:func:`unseen_levels`, cached as :func:`ensure_evaluation` is."""
+    settings = settings or EvaluationSettings()
+    return _cached(
+        evaluation_path(checkpoint, dataset, settings, "unseen"),
+        lambda: unseen_levels(checkpoint, dataset, trained_rows, settings, progress=progress),
+    )

@@ -1,0 +1,362 @@
+"""The whole experiment from nothing: collect, train the 2 x 2 ablation, evaluate, report.
+
+Stages (each with one progress bar, each resumable because its products are cached by their
+configuration; a stopped run continues where it was):
+
+1. ``dataset``: the 45 demonstrations (9 in the quick preset), :func:`collect.ensure_dataset`;
+2. ``train``: the four configurations x the training seeds, :func:`train.ensure_policy`;
+3. ``evaluate``: 9 conditions x rollouts of every checkpoint, :func:`evaluation.ensure_evaluation`;
+4. ``unseen``: Bi-MoDe at never-demonstrated directives, :func:`evaluation.ensure_unseen`;
+5. ``showcase``: Bi-MoDe rollouts for the joint-profile figure and one meshcat HTML per force
+   level;
+6. ``report``: ``results/<preset>/``: Table II (markdown, JSON), figures, provenance.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from .collect import CollectPlan, cache_root, ensure_dataset
+from .dataset import load_dataset
+from .evaluation import (
+    EvaluationSettings,
+    dataset_reference,
+    demonstration_rows,
+    ensure_evaluation,
+    ensure_unseen,
+    evaluation_key,
+    evaluation_path,
+    interference,
+)
+from .files import atomic_write, file_lock, provenance, save_figure, write_json
+from .model import PRESETS, PolicyConfig
+from .results import LABELS, markdown, table, unseen_markdown
+from .train import ensure_policy, finished, load_checkpoint, policy_dir
+
+#: Rollouts per condition and time limit of each preset's evaluation. The quick preset's policy
+#: trains for seconds and does not wipe; its short limit keeps CI fast while running every stage.
+EVALUATION = {
+    "quick": EvaluationSettings(seeds=1, time_limit=6.0),
+    "cpu": EvaluationSettings(seeds=5),
+    "paper": EvaluationSettings(seeds=5),
+}
+#: Demonstrations per condition that each preset trains on.
+DEMOS_PER_CONDITION = {"quick": 1, "cpu": 5, "paper": 5}
+#: The showcase rollouts: the three speed directives at moderate force (angle profiles) and the
+#: three force directives at moderate speed (torque profiles, and one meshcat HTML each).
+SHOWCASE = ((0.0, 0.5), (1.0, 0.5), (0.5, 0.0), (0.5, 0.5), (0.5, 1.0))
+SHOWCASE_FORMAT = "bimode-edu-showcase/2"
+#: Animation frames per second of the showcase's meshcat HTML (each file grows with it).
+SHOWCASE_FPS = 15.0
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one reproduction runs: the size preset and the training seeds 0 .. seeds - 1."""
+
+    preset: str = "cpu"
+    seeds: int = 1
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise ValueError(f"preset {self.preset!r}: expected one of {sorted(PRESETS)}")
+        if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
+            raise ValueError(f"seeds = {self.seeds!r}: expected a positive integer")
+
+    @property
+    def settings(self) -> EvaluationSettings:
+        return EVALUATION[self.preset]
+
+    @property
+    def runs(self) -> list[tuple[str, int]]:
+        """(configuration, training seed), in the paper's table order, seed-major."""
+        return [(name, s) for s in range(self.seeds) for name in LABELS]
+
+
+def _machine() -> dict:
+    import torch
+
+    return {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "cuda": torch.cuda.is_available(),
+    }
+
+
+class _Stages:
+    """Wall time of each stage of this run, and its products' own compute time (which a
+    resumed run takes from the cache rather than spending again)."""
+
+    def __init__(self) -> None:
+        self.record: dict[str, dict] = {}
+
+    def start(self, name: str, total: int, progress: bool):
+        self.record[name] = {"wall_s": 0.0, "items": total, "from_cache": 0, "compute_s": 0.0}
+        self._t = time.perf_counter()
+        return tqdm(total=total, desc=name, unit="item", disable=not progress)
+
+    def item(self, name: str, compute_s: float, cached: bool) -> None:
+        r = self.record[name]
+        r["compute_s"] += float(compute_s)
+        r["from_cache"] += int(cached)
+
+    def finish(self, name: str, bar) -> None:
+        bar.close()
+        self.record[name]["wall_s"] = time.perf_counter() - self._t
+
+
+def _showcase(checkpoint: Path, dataset: Path, settings: EvaluationSettings, progress: bool):
+    """Bi-MoDe rollouts at :data:`SHOWCASE` (cached): Joint2/3 traces and meshcat HTMLs."""
+    from .rollout import TrainedPolicy, run_rollouts
+    from .viz import episode_scene
+
+    kind = json.dumps([SHOWCASE_FORMAT, SHOWCASE_FPS, SHOWCASE])
+    key = evaluation_key(checkpoint, dataset, settings, kind)
+    folder = cache_root() / "evaluations" / f"{key}-showcase"
+    done = folder / "showcase.json"
+    if done.is_file():
+        return json.loads(done.read_text()), folder, True
+    policy = TrainedPolicy(checkpoint)
+    start = time.perf_counter()
+    rollouts = run_rollouts(
+        policy,
+        [(yt, yp, 0) for yt, yp in SHOWCASE],
+        fps=SHOWCASE_FPS,
+        progress=progress,
+        **settings.rollout_options(),
+    )
+    traces = {}
+    for (yt, yp), r in zip(SHOWCASE, rollouts, strict=True):
+        every = max(1, int(round(0.005 / r.dt)))  # 200 Hz is plenty for a figure
+        traces[f"{yt:g},{yp:g}"] = {
+            "time": r.time[::every].tolist(),
+            "angle": r.theta[::every, 1, 0:3].tolist(),  # Joint1..3 (rad)
+            "torque": _smooth_torque(r)[::every].tolist(),
+            "features": r.features,
+            "success": r.success,
+        }
+        if yt == 0.5:
+            scene = episode_scene(r)
+            try:
+                scene.save_html(folder / f"rollout_force_{yp:g}.html")
+            finally:
+                scene.close()
+    result = {"format": SHOWCASE_FORMAT, "traces": traces, "wall_s": time.perf_counter() - start}
+    write_json(done, result)
+    return result, folder, False
+
+
+def _smooth_torque(r) -> np.ndarray:
+    from .task_plots import smooth
+
+    return smooth(r.tau[:, 1, 1:3], r.dt)
+
+
+def _git_state() -> dict:
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+        dirty = bool(out.stdout.strip()) if out.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        dirty = None
+    return {**provenance(), "git_dirty": dirty}
+
+
+def reproduce(
+    preset: str = "cpu",
+    seeds: int = 1,
+    out: str | os.PathLike = "results",
+    progress: bool = True,
+    command: str | None = None,
+) -> dict:
+    """Run (or resume) the whole experiment and write ``out/<preset>/``; returns the record
+    written as ``table.json`` with the paths of every artefact under ``"files"``. Two runs of
+    one preset at once take turns (a lock in the cache); the second reuses the first's work."""
+    plan = Plan(preset, seeds)
+    with file_lock(cache_root() / "locks" / f"reproduce-{preset}.lock"):
+        return _run(plan, Path(out), progress, command)
+
+
+def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
+    """:func:`reproduce`'s stages, under its lock."""
+    import matplotlib.pyplot as plt
+
+    from .results_plots import (
+        plot_adherence_grid,
+        plot_interference,
+        plot_profiles,
+        plot_seed_spread,
+        plot_unseen,
+    )
+
+    preset = plan.preset
+    settings = plan.settings
+    folder = out / preset
+    stages = _Stages()
+    started = time.perf_counter()
+
+    bar = stages.start("dataset", 1, progress)
+    n_demos = DEMOS_PER_CONDITION[preset]
+    cached = (cache_root() / "datasets" / CollectPlan(n_demos).key() / "manifest.json").is_file()
+    dataset = ensure_dataset(n_demos, progress=False)
+    demos = load_dataset(dataset)
+    stages.item("dataset", demos.manifest.get("wall_s_this_run", 0.0), cached)
+    bar.update(1)
+    stages.finish("dataset", bar)
+
+    checkpoints: dict[tuple[str, int], Path] = {}
+    bar = stages.start("train", len(plan.runs), progress)
+    for name, s in plan.runs:
+        bar.set_postfix_str(f"{name} seed {s}")
+        config = PolicyConfig.named(name, preset)
+        cached = finished(policy_dir(config, s, dataset) / "checkpoint.pt")
+        path = ensure_policy(config, seed=s, demos_per_condition=n_demos, progress=False)
+        checkpoints[(name, s)] = path
+        stages.item("train", load_checkpoint(path)["wall_s"], cached)
+        bar.update(1)
+    stages.finish("train", bar)
+
+    evaluations: dict[str, list[dict]] = {name: [] for name in LABELS}
+    bar = stages.start("evaluate", len(plan.runs), progress)
+    for name, s in plan.runs:
+        bar.set_postfix_str(f"{name} seed {s}")
+        path = checkpoints[(name, s)]
+        cached = evaluation_path(path, dataset, settings, "grid").is_file()
+        result = ensure_evaluation(path, dataset, settings)
+        evaluations[name].append(result)
+        stages.item("evaluate", result["wall_s"], cached)
+        bar.update(1)
+    stages.finish("evaluate", bar)
+
+    unseen = []
+    bar = stages.start("unseen", plan.seeds, progress)
+    for s in range(plan.seeds):
+        path = checkpoints[("bimode", s)]
+        cached = evaluation_path(path, dataset, settings, "unseen").is_file()
+        u = ensure_unseen(path, dataset, evaluations["bimode"][s]["rows"], settings)
+        unseen.append(u)
+        stages.item("unseen", u["wall_s"], cached)
+        bar.update(1)
+    stages.finish("unseen", bar)
+
+    bar = stages.start("showcase", 1, progress)
+    show, show_dir, cached = _showcase(checkpoints[("bimode", 0)], dataset, settings, False)
+    stages.item("showcase", show["wall_s"], cached)
+    bar.update(1)
+    stages.finish("showcase", bar)
+
+    bar = stages.start("report", 1, progress)
+    demo_interference = interference(demonstration_rows(demos), dataset_reference(demos))
+    record = table(evaluations, demonstrations=demo_interference)
+    record.update(
+        preset=preset,
+        seeds=list(range(plan.seeds)),
+        settings=asdict(settings),
+        dataset_key=demos.manifest["dataset_key"],
+        unseen=[{k: u[k] for k in ("levels", "axes", "trained")} for u in unseen],
+    )
+    reference = record["reference"]
+    files = {}
+    figures = {
+        "adherence.png": plot_adherence_grid(evaluations, reference),
+        "profiles.png": plot_profiles(demos.episodes, show["traces"]),
+        "seeds.png": plot_seed_spread(record),
+        "unseen.png": plot_unseen(unseen, evaluations["bimode"], reference),
+        "interference.png": plot_interference(record),
+    }
+    for fname, fig in figures.items():
+        files[fname] = save_figure(fig, folder / fname)
+        plt.close(fig)
+    for html in sorted(show_dir.glob("rollout_force_*.html")):
+        target = folder / html.name
+        with open(html, "rb") as src:
+            files[html.name] = atomic_write(target, src.read())
+    files["table.md"] = atomic_write(
+        folder / "table.md",
+        f"# Reproduced experiment: preset `{preset}`\n\n"
+        + markdown(record)
+        + "\n## Unseen directive levels (Bi-MoDe)\n\n"
+        + unseen_markdown(unseen),
+    )
+    files["table.json"] = write_json(folder / "table.json", record, strict=True)
+    metrics = {
+        f"{name}-s{e['train_seed']}": {
+            k: e[k]
+            for k in (
+                "tsr",
+                "successes",
+                "n",
+                "three_strokes",
+                "axes",
+                "interference",
+                "settings",
+                "checkpoint_sha256",
+                "config",
+                "wall_s",
+            )
+        }
+        for name, evs in evaluations.items()
+        for e in evs
+    }
+    files["metrics.json"] = write_json(folder / "metrics.json", metrics, strict=True)
+    stages.finish("report", bar)
+
+    prov = {
+        **_git_state(),
+        "command": command or " ".join(sys.argv),
+        "preset": preset,
+        "training_seeds": list(range(plan.seeds)),
+        "evaluation": asdict(settings),
+        "dataset_key": demos.manifest["dataset_key"],
+        "checkpoints": {
+            f"{n}-s{s}": {"sha256": _sha(p), "cache": p.parent.name}
+            for (n, s), p in checkpoints.items()
+        },
+        "machine": _machine(),
+        "stages": stages.record,
+        "wall_s": time.perf_counter() - started,
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    files["provenance.json"] = write_json(folder / "provenance.json", prov, strict=True)
+    record["files"] = {k: str(v) for k, v in files.items()}
+    record["provenance"] = prov
+    return record
+
+
+def _sha(path: Path) -> str:
+    from .files import sha256_file
+
+    return sha256_file(path)
+
+
+def load_results(folder: str | os.PathLike) -> dict:
+    """A written reproduction (``table.json`` and ``provenance.json`` of ``folder``)."""
+    folder = Path(folder)
+    path = folder / "table.json"
+    if not path.is_file():
+        raise ValueError(f"{path}: no reproduced results there (run `bimode-edu reproduce`)")
+    record = json.loads(path.read_text())
+    prov = folder / "provenance.json"
+    record["provenance"] = json.loads(prov.read_text()) if prov.is_file() else None
+    return record

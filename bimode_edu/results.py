@@ -1,0 +1,219 @@
+"""The Table II analogue: the four configurations' evaluations, aggregated over training seeds,
+as JSON and markdown, beside the paper's Table II (reported values, for comparison only)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from .model import CONFIGURATIONS
+
+#: Table order and names, as in the paper's Table II.
+LABELS = {
+    "baseline": "Baseline (ACT-based)",
+    "no-zu": "No z_u",
+    "decoder-conditioned": "Decoder conditioned",
+    "bimode": "Bi-MoDe",
+}
+#: The paper's Table II (real robot, 45 rollouts per configuration), as printed.
+PAPER_TABLE_II = {
+    "baseline": {
+        "tsr": 1.0,
+        "physical": {"mde": 0.123, "slope_ratio": 0.896},
+        "temporal": {"mde": 0.161, "slope_ratio": 1.104},
+    },
+    "no-zu": {
+        "tsr": 1.0,
+        "physical": {"mde": 0.300, "slope_ratio": 0.754},
+        "temporal": {"mde": 0.093, "slope_ratio": 1.069},
+    },
+    "decoder-conditioned": {
+        "tsr": 1.0,
+        "physical": {"mde": 0.139, "slope_ratio": 0.854},
+        "temporal": {"mde": 0.039, "slope_ratio": 0.959},
+    },
+    "bimode": {
+        "tsr": 1.0,
+        "physical": {"mde": 0.036, "slope_ratio": 0.968},
+        "temporal": {"mde": 0.116, "slope_ratio": 1.096},
+    },
+}
+METRICS = ("mde", "slope_ratio", "mde_original")
+
+
+def spread(values: Sequence[float]) -> dict:
+    """Mean, sample std (0 for one value) and the values themselves; NaN entries are counted
+    as missing (``n_missing``) and left out of the mean."""
+    v = np.asarray(values, dtype=float)
+    ok = v[np.isfinite(v)]
+    return {
+        "mean": float(ok.mean()) if ok.size else float("nan"),
+        "std": float(ok.std(ddof=1)) if ok.size > 1 else (0.0 if ok.size else float("nan")),
+        "per_seed": v.tolist(),
+        "n_missing": int((~np.isfinite(v)).sum()),
+    }
+
+
+def check_same_reference(evaluations: Mapping[str, Sequence[dict]]) -> dict:
+    """The reference lines every evaluation was measured against; they must all be the same
+    (one dataset), or a table would compare numbers on different scales."""
+    refs = [
+        (name, e["reference"], e["dataset_key"]) for name, evs in evaluations.items() for e in evs
+    ]
+    if not refs:
+        raise ValueError("no evaluations: nothing to tabulate")
+    first_name, first, key = refs[0]
+    for name, ref, k in refs[1:]:
+        if k != key or ref != first:
+            raise ValueError(
+                f"{name} was evaluated against dataset {k} and {first_name} against "
+                f"{key}: their reference lines differ; a table needs one dataset"
+            )
+    return first
+
+
+def table(evaluations: Mapping[str, Sequence[dict]], demonstrations: dict | None = None) -> dict:
+    """Table II as a record: per configuration (in the paper's order) its design factors and, for
+    TSR and each axis's MDE, slope ratio and original MDE, the mean and std over seeds.
+    ``demonstrations``: the demonstrations' own interference (:func:`evaluation.interference`
+    of their rows), the floor a policy that copies them would reach."""
+    reference = check_same_reference(evaluations)
+    rows = []
+    for name in LABELS:
+        evs = evaluations.get(name)
+        if not evs:
+            continue
+        decoder, zu = CONFIGURATIONS[name]
+        row = {
+            "configuration": name,
+            "label": LABELS[name],
+            "decoder_conditioned": decoder,
+            "z_u": zu,
+            "train_seeds": [e["train_seed"] for e in evs],
+            "rollouts": evs[0]["n"],
+            "tsr": spread([e["tsr"] for e in evs]),
+            "successes": spread([e["successes"] for e in evs]),
+            "three_strokes": spread([e["three_strokes"] for e in evs]),
+        }
+        for axis in ("physical", "temporal"):
+            row[axis] = {m: spread([e["axes"][axis][m] for e in evs]) for m in METRICS}
+        row["interference"] = {
+            k: spread([e["interference"][k]["fraction"] for e in evs])
+            for k in evs[0]["interference"]
+        }
+        rows.append(row)
+    return {
+        "rows": rows,
+        "reference": reference,
+        "paper": PAPER_TABLE_II,
+        "demonstrations": demonstrations,
+    }
+
+
+def _cell(s: dict, digits: int = 3) -> str:
+    if not np.isfinite(s["mean"]):
+        return "—"
+    text = f"{s['mean']:.{digits}f}"
+    if len(s["per_seed"]) > 1:
+        text += f" ± {s['std']:.{digits}f}"
+    if s["n_missing"]:
+        text += f" ({s['n_missing']} seed{'s' * (s['n_missing'] > 1)} without a line)"
+    return text
+
+
+def _tsr_cell(row: dict) -> str:
+    s, n = row["successes"], row["rollouts"]
+    if len(s["per_seed"]) == 1:
+        return f"{int(s['mean'])}/{n}"
+    return f"{s['mean']:.1f} ± {s['std']:.1f} / {n}"
+
+
+def _mark(flag: bool) -> str:
+    return "✓" if flag else "–"
+
+
+def markdown(record: dict) -> str:
+    """Table II (ours, then the paper's), the reference lines, and the interference table."""
+    rows = record["rows"]
+    seeds = max(len(r["train_seeds"]) for r in rows)
+    head = (
+        "| Configuration | Decoder cond. | z_u | TSR | Physical MDE ↓ | Physical slope → 1 | "
+        "Temporal MDE ↓ | Temporal slope → 1 |\n|---|:-:|:-:|:-:|:-:|:-:|:-:|:-:|\n"
+    )
+    ours = head + "".join(
+        f"| {r['label']} | {_mark(r['decoder_conditioned'])} | {_mark(r['z_u'])} | "
+        f"{_tsr_cell(r)} | {_cell(r['physical']['mde'])} | {_cell(r['physical']['slope_ratio'])}"
+        f" | {_cell(r['temporal']['mde'])} | {_cell(r['temporal']['slope_ratio'])} |\n"
+        for r in rows
+    )
+    paper = head + "".join(
+        f"| {LABELS[n]} | {_mark(CONFIGURATIONS[n][0])} | {_mark(CONFIGURATIONS[n][1])} | 45/45 | "
+        f"{p['physical']['mde']:.3f} | {p['physical']['slope_ratio']:.3f} | "
+        f"{p['temporal']['mde']:.3f} | {p['temporal']['slope_ratio']:.3f} |\n"
+        for n, p in PAPER_TABLE_II.items()
+    )
+    ref = record["reference"]
+    inter = (
+        "| Configuration | physical feature when only speed changes | stroke duration when "
+        "only force changes |\n|---|:-:|:-:|\n"
+    ) + "".join(
+        f"| {r['label']} | {_cell(r['interference']['physical_by_speed'], 2)} | "
+        f"{_cell(r['interference']['temporal_by_force'], 2)} |\n"
+        for r in rows
+    )
+    demo = record.get("demonstrations")
+    if demo:
+        inter += (
+            f"| Demonstrations | {demo['physical_by_speed']['fraction']:.2f} | "
+            f"{demo['temporal_by_force']['fraction']:.2f} |\n"
+        )
+    spread_note = f"mean ± std over {seeds} training seeds" if seeds > 1 else "one training seed"
+    return (
+        f"## Table II, simulated ({spread_note}; {rows[0]['rollouts']} rollouts per "
+        "configuration and seed)\n\n"
+        + ours
+        + "\nTSR: rollouts that complete three full strokes with the cleaner on the board and no "
+        "safety stop. MDE with the paper's common normaliser R.\n\n"
+        "## Table II of the paper (real robot)\n\n"
+        + paper
+        + "\n## Reference lines (demonstrations)\n\n"
+        f"- temporal: y = {ref['temporal']['a']:.3f} x + {ref['temporal']['b']:.3f} s, "
+        f"R = {ref['temporal']['R']:.3f} s\n"
+        f"- physical: y = {ref['physical']['a']:.3f} x + {ref['physical']['b']:.3f} Nm, "
+        f"R = {ref['physical']['R']:.3f} Nm\n\n"
+        "## Cross-axis interference (fraction of the demonstrated range; 0 = none)\n\n" + inter
+    )
+
+
+def unseen_markdown(unseen: Sequence[dict]) -> str:
+    """The unseen-levels study over training seeds: realised feature at each unseen level against
+    the reference line and the policy's own line (errors in units of R), and the MDE with them."""
+    out = (
+        "| axis | level | realised | reference line | error vs reference (R) | error vs "
+        "own line (R) |\n|---|:-:|:-:|:-:|:-:|:-:|\n"
+    )
+    first = unseen[0]["axes"]
+    for axis, a in first.items():
+        for level in a["per_level"]:
+            entries = [u["axes"][axis]["per_level"][level] for u in unseen]
+            real = spread([e["mean"] for e in entries])
+            own = spread([e.get("error_vs_trained_line_R", float("nan")) for e in entries])
+            out += (
+                f"| {axis} ({a['unit']}) | {level} | {_cell(real)} | "
+                f"{entries[0]['reference']:.3f} | "
+                f"{_cell(spread([e['error_vs_reference_R'] for e in entries]))} | "
+                f"{_cell(own)} |\n"
+            )
+    out += (
+        "\n| axis | MDE, trained levels only | MDE with the unseen levels | slope ratio with them |"
+    )
+    out += "\n|---|:-:|:-:|:-:|\n"
+    for axis in first:
+        with_u = [u["axes"][axis]["with_unseen"] for u in unseen]
+        trained = [u.get("trained", {}).get(axis, {}).get("mde", float("nan")) for u in unseen]
+        out += (
+            f"| {axis} | {_cell(spread(trained))} | {_cell(spread([w['mde'] for w in with_u]))}"
+            f" | {_cell(spread([w['slope_ratio'] for w in with_u]))} |\n"
+        )
+    return out

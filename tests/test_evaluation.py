@@ -1,0 +1,179 @@
+"""The evaluation: metrics on known inputs, interference, the checks tying a checkpoint to its
+dataset, and a short evaluation of a quick-preset checkpoint."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from bimode_edu import evaluation as ev
+from bimode_edu.cli import main
+from bimode_edu.dataset import load_dataset
+from bimode_edu.episode import LEVELS
+from bimode_edu.metrics import reference_lines
+from bimode_edu.train import load_checkpoint
+
+A_T, B_T, A_P, B_P = -4.0, 6.0, 0.7, 0.03
+
+
+def grid_rows(
+    temporal=lambda yt, yp: A_T * yt + B_T, physical=lambda yt, yp: A_P * yp + B_P, seeds=3
+):
+    """Rows of a 3 x 3 grid whose features follow the given functions of the two directives."""
+    return [
+        {
+            "y_temp": yt,
+            "y_phys": yp,
+            "seed": s,
+            "strokes": 3,
+            "temporal": temporal(yt, yp),
+            "physical": physical(yt, yp),
+            "success": True,
+        }
+        for yt in LEVELS
+        for yp in LEVELS
+        for s in range(seeds)
+    ]
+
+
+def test_rows_on_the_reference_line_have_zero_error_and_unit_slope():
+    rows = grid_rows()
+    out = ev.axis_metrics(rows, reference_lines(rows))
+    for axis in ("temporal", "physical"):
+        assert out[axis]["mde"] == pytest.approx(0.0, abs=1e-12)
+        assert out[axis]["slope_ratio"] == pytest.approx(1.0)
+
+
+def test_a_policy_at_half_the_reference_has_the_predicted_mde():
+    reference = reference_lines(grid_rows())
+    half = grid_rows(physical=lambda yt, yp: 0.5 * (A_P * yp + B_P))
+    out = ev.axis_metrics(half, reference)["physical"]
+    r = reference["physical"].spread  # = A_P: the features span exactly the line's rise
+    assert r == pytest.approx(A_P)
+    assert out["mde"] == pytest.approx(np.hypot(A_P / 2, B_P / 2) / r)
+    assert out["slope_ratio"] == pytest.approx(0.5)
+    assert out["mde_original"] == pytest.approx(np.hypot(0.5, 0.5))
+
+
+def test_an_axis_without_trials_at_a_level_has_no_line():
+    rows = grid_rows()
+    for r in rows:
+        if r["y_temp"] == 0.0:
+            r["temporal"] = float("nan")  # no slow rollout completed three strokes
+    out = ev.axis_metrics(rows, reference_lines(grid_rows()))
+    assert out["temporal"]["line"] is None and np.isnan(out["temporal"]["mde"])
+    assert "level" in out["temporal"]["note"]
+    assert np.isfinite(out["physical"]["mde"])
+
+
+def test_interference_is_the_cross_effect_over_the_demonstrated_range():
+    rows = grid_rows(
+        temporal=lambda yt, yp: A_T * yt + B_T - 0.4 * yp,
+        physical=lambda yt, yp: A_P * yp + B_P + 0.07 * yt,
+    )
+    out = ev.interference(rows, reference_lines(grid_rows()))
+    assert out["physical_by_speed"]["fraction"] == pytest.approx(0.07 / A_P)
+    assert out["temporal_by_force"]["fraction"] == pytest.approx(-0.4 / abs(A_T))
+    clean = ev.interference(grid_rows(), reference_lines(grid_rows()))
+    assert clean["physical_by_speed"]["fraction"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_settings_and_unseen_levels_reject_bad_values(quick_run, small):
+    with pytest.raises(ValueError, match="seeds = 0"):
+        ev.EvaluationSettings(seeds=0)
+    with pytest.raises(ValueError, match="time_limit = -1"):
+        ev.EvaluationSettings(time_limit=-1)
+    with pytest.raises(ValueError, match=r"unseen level 0\.5"):
+        ev.unseen_levels(quick_run[1], small, [], levels=(0.5,))
+
+
+def test_the_reference_file_must_match_the_episodes(small, tmp_path):
+    copy = tmp_path / "demos"
+    shutil.copytree(small, copy)
+    path = copy / "reference.json"
+    data = json.loads(path.read_text())
+    assert ev.dataset_reference(load_dataset(copy))["physical"].slope == pytest.approx(
+        data["lines"]["physical"]["a"]
+    )
+    data["lines"]["temporal"]["a"] += 0.1
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="temporal reference a"):
+        ev.dataset_reference(load_dataset(copy))
+
+
+def test_a_checkpoint_of_another_dataset_is_refused(quick_run, small):
+    demos = load_dataset(small)
+    state = load_checkpoint(quick_run[1])
+    ev.check_checkpoint_matches(state, demos)  # its own dataset: accepted
+    with pytest.raises(ValueError, match="trained on dataset 'elsewhere'"):
+        ev.check_checkpoint_matches({**state, "dataset_key": "elsewhere"}, demos)
+    normalizer = {k: list(v) for k, v in state["normalizer"].items()}
+    normalizer["state_mean"][3] += 0.05
+    with pytest.raises(ValueError, match=r"normalisation state_mean\[3\]"):
+        ev.check_checkpoint_matches({**state, "normalizer": normalizer}, demos)
+
+
+def test_a_short_evaluation_of_a_quick_checkpoint(quick_run, small):
+    settings = ev.EvaluationSettings(seeds=1, time_limit=1.0)
+    out = ev.evaluate_policy(quick_run[1], small, settings)
+    assert out["n"] == 9 and len(out["rows"]) == 9
+    assert {(r["y_temp"], r["y_phys"]) for r in out["rows"]} == {
+        (a, b) for a in LEVELS for b in LEVELS
+    }
+    assert 0.0 <= out["tsr"] <= 1.0 and out["successes"] <= out["three_strokes"] <= 9
+    assert max(r["simulated_s"] for r in out["rows"]) <= 1.0 + 1e-9
+    assert set(out["axes"]) == {"temporal", "physical"}
+    assert out["dataset_key"] == load_dataset(small).manifest["dataset_key"]
+    assert out["reference"]["physical"]["a"] == pytest.approx(
+        ev.dataset_reference(load_dataset(small))["physical"].slope
+    )
+
+
+def test_evaluate_cli_writes_metrics_and_refuses_a_stale_reference(
+    quick_run, small, tmp_path, capsys
+):
+    out = tmp_path / "eval"
+    rc = main(
+        [
+            "evaluate",
+            "--checkpoint",
+            str(quick_run[1]),
+            "--dataset",
+            str(small),
+            "--seeds",
+            "1",
+            "--time-limit",
+            "0.5",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
+    assert rc == 0
+    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=pytest.fail)
+    assert metrics["n"] == 9 and (out / "adherence.png").stat().st_size > 10_000
+    copy = tmp_path / "demos"
+    shutil.copytree(small, copy)
+    data = json.loads((copy / "reference.json").read_text())
+    data["lines"]["physical"]["b"] = 0.5
+    (copy / "reference.json").write_text(json.dumps(data))
+    rc = main(
+        [
+            "evaluate",
+            "--checkpoint",
+            str(quick_run[1]),
+            "--dataset",
+            str(copy),
+            "--seeds",
+            "1",
+            "--out",
+            str(tmp_path / "bad"),
+            "--no-progress",
+        ]
+    )
+    assert rc == 2
+    assert "physical reference b" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

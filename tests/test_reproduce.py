@@ -1,0 +1,110 @@
+"""The Table II record and markdown, and `bimode-edu reproduce --preset quick` end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from bimode_edu import results
+from bimode_edu.cli import main
+from bimode_edu.reproduce import Plan, load_results
+
+REFERENCE = {
+    "temporal": {"a": -4.0, "b": 6.0, "R": 4.3},
+    "physical": {"a": 0.7, "b": 0.03, "R": 0.8},
+}
+
+
+def fake_evaluation(seed: int, phys_mde: float, successes: int = 45, key: str = "k") -> dict:
+    axis = {"mde": phys_mde, "slope_ratio": 1.0 - phys_mde, "mde_original": 2 * phys_mde}
+    return {
+        "train_seed": seed,
+        "n": 45,
+        "tsr": successes / 45,
+        "successes": successes,
+        "three_strokes": 45,
+        "reference": REFERENCE,
+        "dataset_key": key,
+        "axes": {"physical": axis, "temporal": {**axis, "mde": 0.1}},
+        "interference": {
+            "physical_by_speed": {"fraction": 0.05},
+            "temporal_by_force": {"fraction": -0.02},
+        },
+    }
+
+
+def test_table_aggregates_seeds_in_the_papers_order():
+    evals = {
+        name: [fake_evaluation(0, 0.1), fake_evaluation(1, 0.3, successes=43)]
+        for name in ("bimode", "baseline")
+    }
+    record = results.table(evals)
+    assert [r["configuration"] for r in record["rows"]] == ["baseline", "bimode"]
+    row = record["rows"][0]
+    assert row["physical"]["mde"]["mean"] == pytest.approx(0.2)
+    assert row["physical"]["mde"]["std"] == pytest.approx(np.std([0.1, 0.3], ddof=1))
+    assert row["successes"]["per_seed"] == [45, 43]
+    text = results.markdown(record)
+    assert "0.200 ± 0.141" in text and "44.0 ± 1.4 / 45" in text
+    assert "Table II of the paper" in text and "0.036" in text
+
+
+def test_a_seed_without_a_line_is_counted_not_averaged():
+    s = results.spread([0.1, float("nan"), 0.3])
+    assert s["mean"] == pytest.approx(0.2) and s["n_missing"] == 1
+
+
+def test_evaluations_against_different_references_are_refused():
+    evals = {"bimode": [fake_evaluation(0, 0.1)], "baseline": [fake_evaluation(0, 0.1, key="x")]}
+    with pytest.raises(ValueError, match="reference lines differ"):
+        results.table(evals)
+
+
+def test_plan_rejects_bad_presets_and_seeds(capsys):
+    with pytest.raises(ValueError, match="preset 'huge'"):
+        Plan("huge")
+    with pytest.raises(ValueError, match="seeds = 0"):
+        Plan("quick", 0)
+    assert main(["reproduce", "--preset", "quick", "--seeds", "0", "--no-progress"]) == 2
+    assert "seeds = 0" in capsys.readouterr().err
+
+
+def test_reproduce_quick_writes_every_artefact(tmp_path):
+    """The whole experiment at the quick preset (minutes; shares the cache and its lock with
+    the notebooks, so whichever runs first does the work)."""
+    assert main(["reproduce", "--preset", "quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    folder = tmp_path / "quick"
+    for name in (
+        "table.md",
+        "table.json",
+        "metrics.json",
+        "provenance.json",
+        "adherence.png",
+        "profiles.png",
+        "seeds.png",
+        "unseen.png",
+        "interference.png",
+        "rollout_force_0.html",
+        "rollout_force_0.5.html",
+        "rollout_force_1.html",
+    ):
+        assert (folder / name).stat().st_size > 500, name
+    for name in ("table.json", "metrics.json", "provenance.json"):  # standard JSON: no NaN
+        json.loads((folder / name).read_text(), parse_constant=pytest.fail)
+    record = load_results(folder)
+    assert [r["configuration"] for r in record["rows"]] == list(results.LABELS)
+    prov = record["provenance"]
+    assert set(prov["stages"]) == {"dataset", "train", "evaluate", "unseen", "showcase", "report"}
+    assert prov["preset"] == "quick" and prov["training_seeds"] == [0]
+    assert len(prov["checkpoints"]) == 4 and prov["machine"]["cpus"] >= 1
+    assert (
+        "<canvas" in (folder / "rollout_force_1.html").read_text()
+        or "meshcat" in (folder / "rollout_force_1.html").read_text()
+    )
+    # a second run finds every stage in the cache
+    assert main(["reproduce", "--preset", "quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    stages = load_results(folder)["provenance"]["stages"]
+    for name in ("train", "evaluate", "unseen", "showcase"):
+        assert stages[name]["from_cache"] == stages[name]["items"], name
