@@ -56,6 +56,9 @@ class EvaluationSettings:
     execution: str = DEFAULT_EXECUTION
     ensemble_m: float = ENSEMBLE_M
     time_limit: float | None = None  # s; None: 1.5 x the longest training demonstration
+    #: "speed": one batch of rollouts per speed directive (rollouts in a batch last about as
+    #: long); "all": one batch (fewer ticks of Python overhead when every rollout is short).
+    batch: str = "speed"
 
     def __post_init__(self) -> None:
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
@@ -66,6 +69,8 @@ class EvaluationSettings:
             np.isfinite(self.time_limit) and self.time_limit > 0
         ):
             raise ValueError(f"time_limit = {self.time_limit!r} s: expected a positive number")
+        if self.batch not in ("speed", "all"):
+            raise ValueError(f"batch = {self.batch!r}: expected 'speed' or 'all'")
 
     def rollout_options(self) -> dict:
         out = {"execution": self.execution, "ensemble_m": self.ensemble_m}
@@ -251,11 +256,15 @@ def rollout_rows(
     settings: EvaluationSettings,
     progress: bool = False,
 ) -> list[dict]:
-    """Rollouts of ``trials`` (y_temp, y_phys, seed), one batch per speed directive (rollouts in
-    a batch last about as long); per trial its directives, seed, features and outcome."""
+    """Rollouts of ``trials`` (y_temp, y_phys, seed), batched as ``settings.batch`` says; per
+    trial its directives, seed, features and outcome, batch by batch in the order of ``trials``."""
     rows = []
-    for yt in sorted({t[0] for t in trials}):
-        batch = [t for t in trials if t[0] == yt]
+    groups = (
+        [list(trials)]
+        if settings.batch == "all"
+        else [[t for t in trials if t[0] == yt] for yt in sorted({t[0] for t in trials})]
+    )
+    for batch in groups:
         for r in run_rollouts(
             policy, batch, fps=0, progress=progress, **settings.rollout_options()
         ):

@@ -45,7 +45,7 @@ from .train import ensure_policy, finished, load_checkpoint, policy_dir
 #: Rollouts per condition and time limit of each preset's evaluation. The quick preset's policy
 #: trains for seconds and does not wipe; its short limit keeps CI fast while running every stage.
 EVALUATION = {
-    "quick": EvaluationSettings(seeds=1, time_limit=6.0),
+    "quick": EvaluationSettings(seeds=1, time_limit=4.0, batch="all"),
     "cpu": EvaluationSettings(seeds=5),
     "paper": EvaluationSettings(seeds=5),
 }

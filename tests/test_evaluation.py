@@ -177,3 +177,17 @@ def test_evaluate_cli_writes_metrics_and_refuses_a_stale_reference(
     assert rc == 2
     assert "physical reference b" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_zu_mismatch_is_zero_without_zu_and_measured_with_it(quick_run, small, tmp_path):
+    from bimode_edu.mismatch import zu_mismatch
+    from bimode_edu.model import PolicyConfig
+    from bimode_edu.train import train
+
+    without = zu_mismatch(quick_run[1], small, samples=256)
+    assert not without["uses_zu"] and without["shift"] == 0.0
+    config = PolicyConfig.named("baseline", "quick", steps=20)
+    with_zu = zu_mismatch(train(config, small, tmp_path / "b", progress=False), small, samples=256)
+    assert with_zu["uses_zu"] and with_zu["shift"] > 0.0
+    for key in ("l1_training", "l1_zu_zero", "l1_inference", "zu_sigma"):
+        assert np.isfinite(with_zu[key]) and with_zu[key] > 0, key
