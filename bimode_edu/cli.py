@@ -155,7 +155,7 @@ def _train(args: argparse.Namespace) -> int:
     out = Path(args.out or f"out/train/{args.config}-{args.preset}-s{args.seed}")
     start = time.perf_counter()
     path = train(config, dataset, out, seed=args.seed, resume=args.resume,
-                 progress=not args.no_progress)  # fmt: skip
+                 progress=not args.no_progress, device=args.device)  # fmt: skip
     summary = json.loads((out / "losses.json").read_text())
     last = summary["log"][-1]
     val = f", validation loss {last['val_loss']:.3f}" if "val_loss" in last else ""
@@ -281,7 +281,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
     record = reproduce(args.preset, args.seeds, args.out, progress=not args.no_progress,
-                       command="bimode-edu " + " ".join(sys.argv[1:]))  # fmt: skip
+                       command="bimode-edu " + " ".join(sys.argv[1:]),
+                       device=args.device)  # fmt: skip
     stages = record["provenance"]["stages"]
     print("wall time by stage: " + ", ".join(
         f"{k} {v['wall_s']:.0f} s ({v['from_cache']}/{v['items']} cached)"
@@ -347,6 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", default=None, help="run folder (default out/train/CONFIG-PRESET-sSEED)"
     )
     tr.add_argument("--resume", action="store_true", help="continue a stopped run in --out")
+    tr.add_argument("--device", default="cpu", help="torch device to train on: cpu (default), "
+                    "cuda, cuda:1, mps")  # fmt: skip
     tr.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     tr.set_defaults(func=_train)
     ro = sub.add_parser("rollout", help="closed loop: the trained policy drives the follower")
@@ -399,6 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--seeds", type=int, default=1, help="training seeds per configuration")
     rep.add_argument("--out", default="results", help="results root (default results/)")
+    rep.add_argument("--device", default="cpu", help="torch device of the trainings: cpu "
+                     "(default) or cuda; rollouts and evaluation run on the CPU")  # fmt: skip
     rep.add_argument("--no-progress", action="store_true", help="hide progress bars")
     rep.set_defaults(func=_reproduce)
     bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")

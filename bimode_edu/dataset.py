@@ -250,19 +250,24 @@ class ChunkDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self._state)
 
-    def batch(self, idx: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Items ``idx`` (B,): state (B, 15), actions (B, k, 15), pad (B, k), labels (B, 2)."""
+    def batch(self, idx: torch.Tensor, device: torch.device | str | None = None
+              ) -> dict[str, torch.Tensor]:  # fmt: skip
+        """Items ``idx`` (B,): state (B, 15), actions (B, k, 15), pad (B, k), labels (B, 2);
+        gathered on the CPU and moved to ``device`` when one is given."""
         idx = torch.as_tensor(idx, dtype=torch.long)
         owner, step = self._owner[idx], self._step[idx]
         ahead = step[:, None] + 1 + torch.arange(self.chunk)  # (B, k) steps t+1..t+k
         rows = self._offset[owner][:, None] + ahead
-        return {
+        out = {
             "state": self._state[idx],
             "actions": self._action[rows],
             "pad": ahead >= self._lengths[owner][:, None],
             "labels": self._labels[owner],
             "episode": owner,
         }
+        if device is not None and torch.device(device).type != "cpu":
+            out = {k: v.to(device, non_blocking=True) for k, v in out.items()}
+        return out
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         item = self.batch(torch.tensor([i]))

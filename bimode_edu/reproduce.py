@@ -40,7 +40,7 @@ from .evaluation import (
 from .files import atomic_write, file_lock, provenance, save_figure, write_json
 from .model import PRESETS, PolicyConfig
 from .results import LABELS, markdown, table, unseen_markdown
-from .train import ensure_policy, finished, load_checkpoint, policy_dir
+from .train import ensure_policy, finished, load_checkpoint, policy_dir, resolve_device
 
 #: Rollouts per condition and time limit of each preset's evaluation. The quick preset's policy
 #: trains for seconds and does not wipe; its short limit keeps CI fast while running every stage.
@@ -61,16 +61,19 @@ SHOWCASE_FPS = 15.0
 
 @dataclass(frozen=True)
 class Plan:
-    """What one reproduction runs: the size preset and the training seeds 0 .. seeds - 1."""
+    """What one reproduction runs: the size preset, the training seeds 0 .. seeds - 1 and the
+    device the trainings run on (rollouts and evaluation always run on the CPU, beside MuJoCo)."""
 
     preset: str = "cpu"
     seeds: int = 1
+    device: str = "cpu"
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"preset {self.preset!r}: expected one of {sorted(PRESETS)}")
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
             raise ValueError(f"seeds = {self.seeds!r}: expected a positive integer")
+        resolve_device(self.device)
 
     @property
     def settings(self) -> EvaluationSettings:
@@ -189,11 +192,12 @@ def reproduce(
     out: str | os.PathLike = "results",
     progress: bool = True,
     command: str | None = None,
+    device: str = "cpu",
 ) -> dict:
     """Run (or resume) the whole experiment and write ``out/<preset>/``; returns the record
     written as ``table.json`` with the paths of every artefact under ``"files"``. Two runs of
     one preset at once take turns (a lock in the cache); the second reuses the first's work."""
-    plan = Plan(preset, seeds)
+    plan = Plan(preset, seeds, device)
     with file_lock(cache_root() / "locks" / f"reproduce-{preset}.lock"):
         return _run(plan, Path(out), progress, command)
 
@@ -230,8 +234,9 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
     for name, s in plan.runs:
         bar.set_postfix_str(f"{name} seed {s}")
         config = PolicyConfig.named(name, preset)
-        cached = finished(policy_dir(config, s, dataset) / "checkpoint.pt")
-        path = ensure_policy(config, seed=s, demos_per_condition=n_demos, progress=False)
+        cached = finished(policy_dir(config, s, dataset, plan.device) / "checkpoint.pt")
+        path = ensure_policy(config, seed=s, demos_per_condition=n_demos, progress=False,
+                             device=plan.device)  # fmt: skip
         checkpoints[(name, s)] = path
         stages.item("train", load_checkpoint(path)["wall_s"], cached)
         bar.update(1)
@@ -327,6 +332,7 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         "command": command or " ".join(sys.argv),
         "preset": preset,
         "training_seeds": list(range(plan.seeds)),
+        "training_device": str(plan.device),
         "evaluation": asdict(settings),
         "dataset_key": demos.manifest["dataset_key"],
         "checkpoints": {

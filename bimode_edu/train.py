@@ -34,15 +34,38 @@ def _save(path: Path, state: dict) -> None:
     atomic_write(path, buffer.getvalue())
 
 
+def resolve_device(device: str | torch.device) -> torch.device:
+    """``device`` ("cpu", "cuda", "cuda:1", "mps") checked: an unknown name or an accelerator this
+    machine lacks is refused with the devices it has."""
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as err:
+        raise ValueError(f"device = {device!r}: expected a torch device such as 'cpu' or 'cuda'"
+                         ) from err  # fmt: skip
+    have = ["cpu"] + (["cuda"] if torch.cuda.is_available() else []) + (
+        ["mps"] if torch.backends.mps.is_available() else [])  # fmt: skip
+    if dev.type not in have:
+        raise ValueError(f"device = {device!r}: this machine has {', '.join(have)}")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise ValueError(f"device = {device!r}: this machine has {torch.cuda.device_count()} "
+                         "CUDA device(s)")  # fmt: skip
+    return dev
+
+
+def _device_of(model: BiModePolicy) -> torch.device:
+    return next(model.parameters()).device
+
+
 def _evaluate(model: BiModePolicy, data: ChunkDataset, batch: int = 512) -> dict[str, float]:
     """Mean losses over a whole dataset in eval mode (posterior mean, no dropout)."""
     model.eval()
+    device = _device_of(model)
     sums: dict[str, float] = {}
     n = 0
     with torch.no_grad():
         for start in range(0, len(data), batch):
             idx = torch.arange(start, min(start + batch, len(data)))
-            out = losses(model, data.batch(idx))
+            out = losses(model, data.batch(idx, device))
             for k, v in out.items():
                 sums[k] = sums.get(k, 0.0) + float(v) * len(idx)
             n += len(idx)
@@ -55,12 +78,13 @@ def latent_commands(model: BiModePolicy, data: ChunkDataset, batch: int = 1024) 
     """(S, 3): per constrained dimension s, the median posterior-mean z_c,s of the samples whose
     label y_s is 0, 0.5 and 1 (paper, "Inference")."""
     model.eval()
+    device = _device_of(model)
     mus, labels = [], []
     for start in range(0, len(data), batch):
-        b = data.batch(torch.arange(start, min(start + batch, len(data))))
+        b = data.batch(torch.arange(start, min(start + batch, len(data))), device)
         mu, _ = model.encode_posterior(b["state"], b["actions"], b["pad"])
-        mus.append(mu[:, : model.config.latent_c])
-        labels.append(b["labels"])
+        mus.append(mu[:, : model.config.latent_c].cpu())
+        labels.append(b["labels"].cpu())
     mu, lab = torch.cat(mus), torch.cat(labels)
     out = torch.full((model.config.latent_c, len(LEVELS)), float("nan"))
     for s in range(model.config.latent_c):
@@ -79,14 +103,15 @@ def latent_classification(model: BiModePolicy, data: ChunkDataset, commands: tor
     ("per_demonstration"). A short chunk at a stroke's turning point looks alike at every speed,
     so the per-sample figure of the temporal axis is the lower one."""
     model.eval()
+    device = _device_of(model)
     zs, labels, owners = [], [], []
     with torch.no_grad():
         for start in range(0, len(data), 1024):
-            b = data.batch(torch.arange(start, min(start + 1024, len(data))))
+            b = data.batch(torch.arange(start, min(start + 1024, len(data))), device)
             mu, _ = model.encode_posterior(b["state"], b["actions"], b["pad"])
-            zs.append(mu[:, : model.config.latent_c])
-            labels.append(b["labels"])
-            owners.append(b["episode"])
+            zs.append(mu[:, : model.config.latent_c].cpu())
+            labels.append(b["labels"].cpu())
+            owners.append(b["episode"].cpu())
     model.train()
     z, lab, owner = torch.cat(zs), torch.cat(labels), torch.cat(owners)
 
@@ -118,14 +143,20 @@ def train(
     eval_every: int | None = None,
     checkpoint_every: int | None = None,
     stop_after: int | None = None,
+    device: str | torch.device = "cpu",
 ) -> Path:
     """Train ``config`` on the dataset in ``dataset_dir``; returns ``out/checkpoint.pt``.
+
+    ``device`` ("cpu", "cuda", ...) holds the model and each batch; the sampling generator stays on
+    the CPU, so the batches drawn are the same on every device, and the checkpoint is read on the
+    CPU. A seed fixes a run on one device; CPU and GPU kernels differ in rounding.
 
     ``stop_after`` ends the run early at that step (as a kill would, after a checkpoint): used to
     show and test that resuming gives the same weights as an uninterrupted run.
     """
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed = {seed!r}: expected a non-negative integer")
+    dev = resolve_device(device)
     out = Path(out)
     ckpt_path = out / "checkpoint.pt"
     if ckpt_path.exists() and not resume:
@@ -139,7 +170,7 @@ def train(
     val_set = ChunkDataset(demos, val_idx, config.chunk, normalizer) if val_idx else None
 
     torch.manual_seed(seed)
-    model = BiModePolicy(config)
+    model = BiModePolicy(config).to(dev)
     optim = make_optimizer(model)
     generator = torch.Generator().manual_seed(seed)
     step, log, wall = 0, [], 0.0
@@ -147,6 +178,9 @@ def train(
         state = load_checkpoint(ckpt_path)
         if state["config"] != config.to_dict() or state["seed"] != seed:
             raise ValueError(f"{ckpt_path}: was trained with another configuration or seed")
+        if state.get("device", "cpu") != dev.type:
+            raise ValueError(f"{ckpt_path}: was trained on {state.get('device', 'cpu')}, not "
+                             f"{dev.type}; resume it on the same device")  # fmt: skip
         if state["dataset_key"] != demos.manifest["dataset_key"]:
             raise ValueError(f"{ckpt_path}: was trained on dataset {state['dataset_key']}, "
                              f"not {demos.manifest['dataset_key']}")  # fmt: skip
@@ -154,13 +188,15 @@ def train(
         optim.load_state_dict(state["optimizer"])
         generator.set_state(state["generator"])
         torch.set_rng_state(state["torch_rng"])
+        if dev.type == "cuda" and "cuda_rng" in state:
+            torch.cuda.set_rng_state(state["cuda_rng"], dev)
         step, log, wall = state["step"], state["log"], state["wall_s"]
     log_every = max(1, config.steps // 50)  # training losses: 50 points per run
     eval_every = eval_every or max(1, config.steps // 10)  # validation: 10 (it costs a pass)
     checkpoint_every = checkpoint_every or max(1, config.steps // 10)
     header = {"format": CHECKPOINT_FORMAT, "config": config.to_dict(), "seed": seed,
               "normalizer": normalizer.to_dict(), "dataset_key": demos.manifest["dataset_key"],
-              "train_episodes": train_idx, "val_episodes": val_idx,
+              "device": dev.type, "train_episodes": train_idx, "val_episodes": val_idx,
               "longest_demonstration_s": max(len(demos.episodes[i].time) * demos.episodes[i].dt
                                              for i in train_idx),
               **provenance()}  # fmt: skip
@@ -168,6 +204,7 @@ def train(
     def checkpoint(final: dict | None = None) -> None:
         state = {**header, "model": model.state_dict(), "optimizer": optim.state_dict(),
                  "generator": generator.get_state(), "torch_rng": torch.get_rng_state(),
+                 **({"cuda_rng": torch.cuda.get_rng_state(dev)} if dev.type == "cuda" else {}),
                  "step": step, "log": log, "wall_s": wall, **(final or {})}  # fmt: skip
         _save(ckpt_path, state)
 
@@ -178,7 +215,7 @@ def train(
     running: dict[str, float] = {}
     while step < config.steps:
         idx = torch.randint(len(train_set), (config.batch_size,), generator=generator)
-        out_l = losses(model, train_set.batch(idx))
+        out_l = losses(model, train_set.batch(idx, dev))
         optim.zero_grad(set_to_none=True)
         out_l["loss"].backward()
         optim.step()
@@ -248,16 +285,22 @@ def load_policy(path: str | os.PathLike, expect: str | None = None):
     return model, Normalizer.from_dict(state["normalizer"]), state
 
 
-def policy_dir(config: PolicyConfig, seed: int, dataset: str | os.PathLike) -> Path:
+def policy_dir(config: PolicyConfig, seed: int, dataset: str | os.PathLike,
+               device: str | torch.device = "cpu") -> Path:  # fmt: skip
     """The cache folder of this configuration and seed trained on ``dataset``: keyed by the
-    policy config, the seed, the dataset folder's key and the checkpoint format."""
+    policy config, the seed, the dataset folder's key, the checkpoint format and, for an
+    accelerator, the device type (a CPU run keeps the key it had before devices existed)."""
     import hashlib
     import json
 
     from .collect import cache_root
 
-    key_text = json.dumps({"config": config.to_dict(), "seed": seed, "dataset": Path(dataset).name,
-                           "format": CHECKPOINT_FORMAT}, sort_keys=True)  # fmt: skip
+    key = {"config": config.to_dict(), "seed": seed, "dataset": Path(dataset).name,
+           "format": CHECKPOINT_FORMAT}  # fmt: skip
+    kind = torch.device(device).type
+    if kind != "cpu":
+        key["device"] = kind
+    key_text = json.dumps(key, sort_keys=True)
     key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
     return cache_root() / "policies" / f"{config.name}-{config.preset}-{key}"
 
@@ -271,14 +314,19 @@ def finished(path: str | os.PathLike) -> bool:
 
 
 def ensure_policy(
-    config: PolicyConfig, seed: int = 0, demos_per_condition: int = 5, progress: bool = True
+    config: PolicyConfig,
+    seed: int = 0,
+    demos_per_condition: int = 5,
+    progress: bool = True,
+    device: str | torch.device = "cpu",
 ) -> Path:
     """The checkpoint of this configuration and seed on the cached dataset: loaded if a finished
     run is cached, trained (or resumed, if a run was stopped) otherwise (:func:`policy_dir`)."""
     from .collect import ensure_dataset
 
+    dev = resolve_device(device)
     dataset = ensure_dataset(demos_per_condition, progress=progress)
-    out = policy_dir(config, seed, dataset)
+    out = policy_dir(config, seed, dataset, dev)
     path = out / "checkpoint.pt"
     if finished(path):
         return path
@@ -289,4 +337,5 @@ def ensure_policy(
             import shutil
 
             shutil.rmtree(out)
-    return train(config, dataset, out, seed=seed, resume=path.is_file(), progress=progress)
+    return train(config, dataset, out, seed=seed, resume=path.is_file(), progress=progress,
+                 device=dev)  # fmt: skip

@@ -57,3 +57,36 @@ def test_checkpoints_refuse_what_does_not_fit(quick_run, tmp_path):
         load_policy(other)
     with pytest.raises(ValueError, match="no such checkpoint"):
         load_policy(tmp_path / "missing.pt")
+
+
+def test_devices_are_checked_and_recorded(quick_run, small, tmp_path):
+    from bimode_edu.train import policy_dir, resolve_device
+
+    config, path = quick_run
+    assert load_checkpoint(path)["device"] == "cpu"
+    with pytest.raises(ValueError, match=r"device = 'tpu': expected a torch device"):
+        resolve_device("tpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match=r"device = 'cuda': this machine has cpu"):
+            train(config, small, tmp_path / "gpu", device="cuda", progress=False)
+        assert not (tmp_path / "gpu").exists()
+    # A CPU run keeps its cache key; an accelerator's run gets its own folder.
+    assert policy_dir(config, 0, small) == policy_dir(config, 0, small, "cpu")
+    assert policy_dir(config, 0, small, "cuda") != policy_dir(config, 0, small)
+    # A run stopped on one device is not resumed on another.
+    out = tmp_path / "stopped"
+    train(config, small, out, seed=0, progress=False, checkpoint_every=10, stop_after=10)
+    state = load_checkpoint(out / "checkpoint.pt")
+    state["device"] = "cuda"
+    torch.save(state, out / "checkpoint.pt")
+    with pytest.raises(ValueError, match="was trained on cuda, not cpu"):
+        train(config, small, out, seed=0, progress=False, resume=True)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
+def test_a_gpu_run_loads_on_the_cpu(quick_run, small, tmp_path):
+    config, _ = quick_run
+    path = train(config, small, tmp_path / "gpu", seed=0, progress=False, device="cuda")
+    model, _, state = load_policy(path)
+    assert state["device"] == "cuda" and next(model.parameters()).device.type == "cpu"
+    assert torch.isfinite(state["latent_commands"]).all()
