@@ -1,0 +1,331 @@
+"""Real-browser checks in headless Chromium (Debian's, driven by Playwright):
+
+(a) the built book: every page loads with nothing fetched from the network and every image
+    decoded; on the Results page the tables are there and each meshcat iframe draws into a WebGL
+    canvas (SwiftShader, no GPU);
+(b) JupyterLab on localhost: open ``06_directives.ipynb``, run all cells, drag the force slider
+    as a user would, and check that the displayed rollout changes.
+
+They skip, saying why, where Chromium, Playwright, JupyterLab or the built book is absent; with
+``BIMODE_EDU_REQUIRE_BROWSER=1`` (CI) a missing piece fails instead. Screenshots go to
+``$BIMODE_EDU_SCREENSHOTS`` (default ``test-output/screenshots/``).
+"""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import io
+import os
+import re
+import secrets
+import shutil
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BOOK_HTML = Path(os.environ.get("BIMODE_EDU_BOOK_HTML", ROOT / "book" / "_build" / "html"))
+SHOTS = Path(os.environ.get("BIMODE_EDU_SCREENSHOTS", ROOT / "test-output" / "screenshots"))
+REQUIRED = os.environ.get("BIMODE_EDU_REQUIRE_BROWSER") == "1"
+#: Chromium flags: headless, as root, no GPU (WebGL falls back to SwiftShader), no phoning home.
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+                 "--enable-unsafe-swiftshader", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run",
+                 "--disable-quic"]  # fmt: skip
+
+
+def _missing(reason: str):
+    """Skip with ``reason``, or fail where the browser tests are required (CI)."""
+    if REQUIRED:
+        pytest.fail(f"{reason} (BIMODE_EDU_REQUIRE_BROWSER=1: the browser tests must run)")
+    pytest.skip(reason)
+
+
+def _chromium() -> str | None:
+    found = os.environ.get("BIMODE_EDU_CHROMIUM") or shutil.which("chromium")
+    return found or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    path = _chromium()
+    if path is None:
+        _missing("no chromium on this machine (Debian: apt-get install chromium)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        _missing("Python playwright is not installed (pip install '.[test]')")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=path, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser):
+    """A fresh page whose requests may only go to this machine; the others are recorded and
+    refused (``page.external``), as are script errors (``page.errors``)."""
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    external: list[str] = []
+    errors: list[str] = []
+
+    def gate(route):
+        url = urlsplit(route.request.url)
+        if url.scheme in ("http", "https", "ws", "wss") and url.hostname not in (
+            "127.0.0.1", "localhost"):  # fmt: skip
+            external.append(route.request.url)
+            return route.abort()
+        return route.continue_()
+
+    context.route("**/*", gate)
+    pg = context.new_page()
+    pg.on("pageerror", lambda err: errors.append(str(err)))
+    pg.external, pg.errors = external, errors
+    yield pg
+    context.close()
+
+
+def _shot(target, name: str, full_page: bool = True) -> bytes:
+    """Screenshot of a page (all of it, unless ``full_page`` is False) or of an element."""
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    extra = {"full_page": full_page} if hasattr(target, "goto") else {}
+    return target.screenshot(path=str(SHOTS / f"{name}.png"), **extra)
+
+
+def _pixel_spread(png: bytes) -> float:
+    """Standard deviation of the grey levels of a PNG screenshot: ~0 for a blank area."""
+    from PIL import Image
+
+    grey = np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
+    return float(grey.std())
+
+
+@pytest.fixture(scope="module")
+def book_url():
+    """The built book served over HTTP on localhost (as a static host would)."""
+    if not (BOOK_HTML / "results.html").is_file():
+        _missing(f"the book is not built at {BOOK_HTML}: run `jupyter-book build book/` first")
+    handler = functools.partial(_QuietHandler, directory=str(BOOK_HTML))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{server.server_address[1]}"
+    server.shutdown()
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args) -> None:
+        pass
+
+
+def _images_decoded(pg) -> tuple[int, list[str]]:
+    """(number of <img> in the article, those that did not decode)."""
+    pg.wait_for_load_state("load")
+    result = pg.evaluate(
+        """() => [...document.querySelectorAll('article img, main img')].map(
+            i => [i.getAttribute('src'), i.complete && i.naturalWidth > 0])"""
+    )
+    return len(result), [src for src, ok in result if not ok]
+
+
+def test_every_book_page_loads_offline_with_its_images(page, book_url):
+    skip = ("search.html", "genindex.html", "index.html")  # index.html redirects to intro.html
+    pages = sorted(p.relative_to(BOOK_HTML).as_posix() for p in BOOK_HTML.rglob("*.html")
+                   if "_static" not in p.parts and p.name not in skip
+                   and p.parent.name != "cpu")  # fmt: skip
+    assert {"intro.html", "results.html"} <= set(pages) and len(
+        [p for p in pages if p.startswith("notebooks/")]) == 8  # fmt: skip
+    for name in pages:
+        response = page.goto(f"{book_url}/{name}")
+        assert response is not None and response.ok, name
+        count, broken = _images_decoded(page)
+        assert not broken, f"{name}: images that did not load: {broken}"
+        if name.startswith("notebooks/"):
+            _shot(page, "book_" + Path(name).stem, full_page=False)  # the page's first screen
+            if name != "notebooks/04_model.html":  # 04 prints its checks; it draws no figure
+                assert count > 0, f"{name}: no figure on the page"
+    page.goto(f"{book_url}/intro.html")
+    _shot(page, "book_intro")
+    assert not page.external, f"pages fetched from the network: {sorted(set(page.external))}"
+
+
+def test_results_page_shows_table_figures_and_meshcat(page, book_url):
+    page.goto(f"{book_url}/results.html")
+    count, broken = _images_decoded(page)
+    assert count == 5 and not broken, f"{count} images, broken: {broken}"
+    tables = page.locator("article table")
+    assert tables.count() >= 2  # ours and the paper's Table II (and interference, unseen levels)
+    ours, paper = tables.nth(0).inner_text(), tables.nth(1).inner_text()
+    for label in ("Baseline", "No z_u", "Decoder conditioned", "Bi-MoDe"):
+        assert label in ours and label in paper
+    assert "0.036" in paper and "0.968" in paper  # the paper's Bi-MoDe physical MDE and slope
+    _shot(page.locator("article table").first, "results_table")
+    _shot(page, "results_page")
+
+    frames = page.locator("article iframe")
+    assert frames.count() == 3
+    for i in range(3):
+        element = frames.nth(i)
+        element.scroll_into_view_if_needed()
+        frame = element.element_handle().content_frame()
+        frame.wait_for_selector("canvas", timeout=30_000)
+        frame.wait_for_function("() => window.viewer && window.viewer.renderer", timeout=30_000)
+        gl = frame.evaluate(
+            """() => { const gl = window.viewer.renderer.getContext();
+                       const c = gl.canvas;
+                       return {width: c.width, height: c.height, lost: gl.isContextLost(),
+                               webgl2: typeof WebGL2RenderingContext !== 'undefined'
+                                       && gl instanceof WebGL2RenderingContext,
+                               renderer: gl.getParameter(gl.RENDERER)}; }"""
+        )
+        assert gl["width"] > 100 and gl["height"] > 100 and not gl["lost"], gl
+        time.sleep(1.0)  # a few animation frames
+        png = _shot(element, f"results_meshcat_{i}")
+        assert _pixel_spread(png) > 5.0, f"iframe {i}: the canvas drew nothing ({gl})"
+    assert not page.external, f"fetched from the network: {sorted(set(page.external))}"
+    assert not page.errors, f"script errors: {page.errors}"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def jupyterlab(tmp_path):
+    """JupyterLab on localhost serving a copy of notebook 06 (so the repository's copy stays
+    cleared); yields (base URL, token). Quick mode, as in CI; the kernel draws inline."""
+    try:
+        import jupyterlab  # noqa: F401
+    except ImportError:
+        _missing("JupyterLab is not installed (pip install '.[test]')")
+    work = tmp_path / "lab"
+    work.mkdir()
+    shutil.copy(ROOT / "notebooks" / "06_directives.ipynb", work)
+    port, token = _free_port(), secrets.token_hex(16)
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    env.update(BIMODE_EDU_QUICK="1", JUPYTER_CONFIG_DIR=str(tmp_path / "config"),
+               JUPYTERLAB_SETTINGS_DIR=str(tmp_path / "settings"),
+               JUPYTERLAB_WORKSPACES_DIR=str(tmp_path / "workspaces"))  # fmt: skip
+    # A fresh user: no news toast over the notebook (it would ask to fetch news from the web).
+    news = tmp_path / "settings" / "@jupyterlab" / "apputils-extension"
+    news.mkdir(parents=True)
+    (news / "notification.jupyterlab-settings").write_text('{"fetchNews": "false"}')
+    log = open(tmp_path / "jupyterlab.log", "w")  # closed in the finally below
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "jupyter", "lab", "--no-browser", f"--port={port}",
+         "--ip=127.0.0.1", f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={work}",
+         "--ServerApp.allow_root=True",
+         "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate"],
+        cwd=work, env=env, stdout=log, stderr=subprocess.STDOUT)  # fmt: skip
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 90
+        while True:
+            try:
+                urllib.request.urlopen(f"{base}/api/status?token={token}", timeout=2)
+                break
+            except OSError:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    pytest.fail("JupyterLab did not start:\n" + (tmp_path / "jupyterlab.log")
+                                .read_text()[-3000:])  # fmt: skip
+                time.sleep(0.5)
+        yield base, token
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+
+
+def _status_text(pg) -> str:
+    """The explorer's status line (the widget's HTML that starts with the rollout's z_c)."""
+    return pg.locator(".widget-html-content", has_text="z_c =").last.inner_text()
+
+
+def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
+    base, token = jupyterlab
+    page.set_default_timeout(60_000)
+    page.goto(f"{base}/lab/tree/06_directives.ipynb?token={token}&reset")
+    page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=120_000)
+    # A fresh JupyterLab may ask which kernel to start: a user takes the notebook's own.
+    select = page.locator(".jp-Dialog button", has_text="Select")
+    kernel_idle = page.locator(".jp-StatusBar-TextItem", has_text="Python 3 (ipykernel) | Idle")
+    deadline = time.monotonic() + 120
+    while not kernel_idle.count() and time.monotonic() < deadline:
+        if select.count() and select.first.is_visible():
+            select.first.click()
+        time.sleep(0.5)
+    page.locator(".lm-MenuBar-itemLabel", has_text="Run").first.click()
+    page.locator(".lm-Menu-itemLabel", has_text="Run All Cells").first.click()
+    # Wait until every code cell ran (each prompt numbered), or one raised.
+    deadline = time.monotonic() + 600
+    while True:
+        prompts = page.evaluate(
+            "() => [...document.querySelectorAll('.jp-CodeCell .jp-InputPrompt')]"
+            ".map(p => p.textContent)")  # fmt: skip
+        raised = [o for o in page.locator(".jp-OutputArea-output").all_inner_texts()
+                  if "Traceback" in o]  # fmt: skip
+        done = prompts and all(re.search(r"\[\d+\]", p) for p in prompts)
+        if select.count() and select.first.is_visible():
+            select.first.click()
+        if done or raised or time.monotonic() > deadline:
+            break
+        time.sleep(2.0)
+    if not done or raised:
+        _shot(page, "lab_failed")
+        pytest.fail(f"the notebook did not run through (prompts {prompts}): "
+                    f"{raised[0][-2000:] if raised else 'timed out'}")  # fmt: skip
+
+    cell = page.locator(".jp-CodeCell", has=page.locator(".widget-slider",
+                                                           has_text="force y_phys")).last
+    slider = cell.locator(".widget-slider", has_text="force y_phys")
+    slider.scroll_into_view_if_needed()
+    readout = slider.locator(".widget-readout")
+    before_value, before_status = readout.inner_text(), _status_text(page)
+    assert before_value == "1.00"  # the notebook's last cell set it from code
+    before_plot = cell.locator("img").last.get_attribute("src")
+    _shot(cell, "lab_before")
+
+    # Drag the handle to the track's first quarter and release, as a hand would.
+    handle = slider.locator(".noUi-handle")
+    track = slider.locator(".noUi-target").bounding_box()
+    box = handle.bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(track["x"] + 0.25 * track["width"], box["y"] + box["height"] / 2, steps=12)
+    page.mouse.up()
+
+    page.wait_for_function(
+        """([before]) => { const s = [...document.querySelectorAll('.widget-html-content')]
+                             .filter(e => e.textContent.includes('z_c ='));
+                           return s.length && s[s.length - 1].textContent !== before; }""",
+        arg=[page.locator(".widget-html-content", has_text="z_c =").last.text_content()],
+        timeout=300_000,
+    )
+    after_value, after_status = readout.inner_text(), _status_text(page)
+    assert float(after_value) < 0.5, f"the slider reads {after_value} after the drag"
+    assert after_status != before_status
+    # z_c's physical component follows the force directive.
+    zc = [float(s.split("z_c = (")[1].split(")")[0].split(",")[1]) for s in
+          (before_status, after_status)]  # fmt: skip
+    assert zc[0] != zc[1], (before_status, after_status)
+    # The status line is set before the figure is redrawn: give the plot a moment to follow.
+    deadline = time.monotonic() + 60
+    while cell.locator("img").last.get_attribute("src") == before_plot:
+        assert time.monotonic() < deadline, "the rollout plot did not change"
+        time.sleep(0.5)
+    _shot(cell, "lab_after")
+    assert not page.external, f"fetched from the network: {sorted(set(page.external))}"
