@@ -144,15 +144,20 @@ def test_every_book_page_loads_offline_with_its_images(page, book_url):
                    and p.parent.name != "cpu")  # fmt: skip
     assert {"intro.html", "results.html"} <= set(pages) and len(
         [p for p in pages if p.startswith("notebooks/")]) == 8  # fmt: skip
+    typeset = 0
     for name in pages:
         response = page.goto(f"{book_url}/{name}")
         assert response is not None and response.ok, name
         count, broken = _images_decoded(page)
         assert not broken, f"{name}: images that did not load: {broken}"
+        if page.locator(".math").count():  # MathJax, served by the book itself, typesets it
+            page.wait_for_selector("mjx-container", state="attached", timeout=30_000)
+            typeset += 1
         if name.startswith("notebooks/"):
             _shot(page, "book_" + Path(name).stem, full_page=False)  # the page's first screen
             if name != "notebooks/04_model.html":  # 04 prints its checks; it draws no figure
                 assert count > 0, f"{name}: no figure on the page"
+    assert typeset >= 5, f"math typeset on only {typeset} pages"
     page.goto(f"{book_url}/intro.html")
     _shot(page, "book_intro")
     assert not page.external, f"pages fetched from the network: {sorted(set(page.external))}"
