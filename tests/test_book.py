@@ -1,0 +1,46 @@
+"""The book's configuration and its offline check (``book/_ext/offline.py``) on known pages."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _offline():
+    spec = importlib.util.spec_from_file_location("offline", ROOT / "book" / "_ext" / "offline.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_offline_check_finds_missing_files_and_network_loads(tmp_path):
+    (tmp_path / "cpu").mkdir()
+    (tmp_path / "cpu" / "scene.html").write_text("<html></html>")
+    (tmp_path / "fig.png").write_bytes(b"\x89PNG")
+    (tmp_path / "page.html").write_text(
+        '<img src="fig.png"><img src="gone.png"><iframe src="cpu/scene.html#view"></iframe>'
+        '<iframe src="cpu/other.html"></iframe><script src="https://cdn.example/x.js"></script>'
+        '<link rel="stylesheet" href="//fonts.example/f.css"><a href="https://arxiv.org">paper</a>'
+        '<a href="#top">top</a><a href="mailto:a@b.c">mail</a><img src="data:image/png;base64,AA">'
+    )
+    found = _offline().problems(tmp_path)
+    assert len(found) == 4, found
+    assert any("gone.png" in f and "missing file" in f for f in found)
+    assert any("cpu/other.html" in f and "missing file" in f for f in found)
+    assert any("cdn.example" in f and "network" in f for f in found)
+    assert any("fonts.example" in f and "network" in f for f in found)
+
+
+def test_the_toc_holds_every_notebook_and_the_results():
+    toc = yaml.safe_load((ROOT / "book" / "_toc.yml").read_text())
+    files = [c["file"] for part in toc["parts"] for c in part["chapters"]]
+    notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    assert [f"notebooks/{n}" for n in notebooks] == [f for f in files if f.startswith("notebooks/")]
+    assert len(notebooks) == 8 and "results" in files and toc["root"] == "intro"
+    assert (ROOT / "book" / "notebooks").resolve() == (ROOT / "notebooks").resolve()
+    for name in ("table.md", "adherence.png", "rollout_force_0.5.html", "provenance.json"):
+        assert (ROOT / "book" / "results" / "cpu" / name).is_file(), name
