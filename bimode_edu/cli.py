@@ -164,7 +164,29 @@ def _train(args: argparse.Namespace) -> int:
           f"latent levels recovered (temporal, physical): per sample "
           f"{summary['latent_accuracy']['per_sample']}, per demonstration "
           f"{summary['latent_accuracy']['per_demonstration']}; wrote {path}")  # fmt: skip
+    print(teacher_forced_line(summary["teacher_forced"]))
     return 0
+
+
+def teacher_forced_line(report: dict) -> str:
+    """One line of :func:`~bimode_edu.fidelity.teacher_forced_report`: how chunks move and how
+    strongly the commands decide them."""
+    f = report["chunk_fidelity"]["by_speed"]
+    lev = report["directive_leverage"]
+    dep = lev["temporal"]["departure"]["by_command"]
+    press = lev["physical"]["press"]["by_command"]
+    cruise = lev["temporal"]["cruise"]
+    return (
+        f"teacher-forced on the {report['on']} demonstrations: chunk displacement over recorded at "
+        "0.5 s by speed level "
+        + ", ".join(f"{v}: {g['ratio_0.5s']:.2f}" for v, g in f.items())
+        + "; departure by speed command "
+        + ", ".join(f"{c}: {e['ratio']:.2f}" for c, e in dep.items())
+        + "; press by force command "
+        + ", ".join(f"{c}: {e['ratio']:.2f}" for c, e in press.items())
+        + f"; cruise fast/slow {cruise['leverage']:.2f} (demonstrations "
+        f"{cruise['demonstrated_leverage']:.2f})"
+    )
 
 
 def _rollout(args: argparse.Namespace) -> int:
@@ -176,6 +198,7 @@ def _rollout(args: argparse.Namespace) -> int:
     from .collect import ensure_dataset
     from .dataset import load_dataset
     from .demonstrator import check_directive
+    from .evaluation import axis_metrics, dataset_reference
     from .files import provenance, save_figure, write_json
     from .model import PolicyConfig
     from .rollout import TrainedPolicy, rollout_grid, run_rollout, summarise_rollouts
@@ -187,20 +210,24 @@ def _rollout(args: argparse.Namespace) -> int:
         raise ValueError(f"seed = {args.seed}: expected a non-negative integer")
     if args.seeds < 1:
         raise ValueError(f"seeds = {args.seeds}: expected at least 1")
+    if args.first_seed < 0:
+        raise ValueError(f"first-seed = {args.first_seed}: expected a non-negative integer")
     y_temp = check_directive("y_temp", args.speed)
     y_phys = check_directive("y_phys", args.force)
     path = args.checkpoint or ensure_policy(PolicyConfig.named("bimode", "cpu"),
                                             progress=not args.no_progress)  # fmt: skip
     policy = TrainedPolicy(path)
     out = Path(args.out)
-    options = {"execution": args.execution}
+    options = {"execution": args.execution, "ensemble_m": args.ensemble_m}
     if args.time_limit is not None:
         options["time_limit"] = args.time_limit
-    demos = load_dataset(args.dataset or ensure_dataset(5, progress=not args.no_progress)).episodes
+    dataset = load_dataset(args.dataset or ensure_dataset(5, progress=not args.no_progress))
+    demos = dataset.episodes
     start = time.perf_counter()
     if args.grid:
-        rollouts = rollout_grid(policy, seeds=range(args.seeds), fps=0,
-                                progress=not args.no_progress, **options)  # fmt: skip
+        seeds = range(args.first_seed, args.first_seed + args.seeds)
+        rollouts = rollout_grid(policy, seeds=seeds, fps=0, progress=not args.no_progress,
+                                **options)  # fmt: skip
         wall = time.perf_counter() - start
         summary = summarise_rollouts(rollouts)
         fig = plot_adherence(rollouts, demos)
@@ -216,6 +243,9 @@ def _rollout(args: argparse.Namespace) -> int:
                                                 levels["temporal"].items())
               + "; physical feature by y_phys: " + ", ".join(
                   f"{v:g}: {s['mean']:.3f} Nm" for v, s in levels["physical"].items()))  # fmt: skip
+        summary["axes"] = axis_metrics(summary["rows"], dataset_reference(dataset))
+        print("; ".join(f"{axis}: MDE {m['mde']:.3f}, slope ratio {m['slope_ratio']:.3f}"
+                        for axis, m in summary["axes"].items()))  # fmt: skip
     else:
         r = run_rollout(policy, y_temp, y_phys, args.seed, fps=30, progress=not args.no_progress,
                         **options)  # fmt: skip
@@ -254,8 +284,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     from .results_plots import plot_adherence_grid
     from .train import load_checkpoint
 
-    settings = EvaluationSettings(seeds=args.seeds, execution=args.execution,
-                                  time_limit=args.time_limit)  # fmt: skip
+    settings = EvaluationSettings(
+        seeds=args.seeds,
+        execution=args.execution,
+        ensemble_m=args.ensemble_m,
+        time_limit=args.time_limit,
+    )
     state = load_checkpoint(args.checkpoint)
     dataset = args.dataset or find_dataset(state, args.checkpoint)
     result = evaluate_policy(args.checkpoint, dataset, settings, progress=not args.no_progress)
@@ -270,6 +304,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         lines.append(f"{axis}: MDE {m['mde']:.3f}, slope ratio {m['slope_ratio']:.3f}, original "
                      f"MDE {m['mde_original']:.3f}")  # fmt: skip
     print("; ".join(lines))
+    print(teacher_forced_line(result["teacher_forced"]))
     print(f"wrote metrics.json, adherence.png to {out}/")
     return 0
 
@@ -282,7 +317,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     record = reproduce(args.preset, args.seeds, args.out, progress=not args.no_progress,
                        command="bimode-edu " + " ".join(sys.argv[1:]),
-                       device=args.device)  # fmt: skip
+                       device=args.device, jobs=args.jobs)  # fmt: skip
     stages = record["provenance"]["stages"]
     print("wall time by stage: " + ", ".join(
         f"{k} {v['wall_s']:.0f} s ({v['from_cache']}/{v['items']} cached)"
@@ -361,7 +396,10 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--grid", action="store_true",
                     help="9 conditions x --seeds rollouts: TSR, features per level")  # fmt: skip
     ro.add_argument("--seeds", type=int, default=5, help="rollouts per condition with --grid")
-    ro.add_argument("--execution", default="ensemble", help="ensemble (default) or chunk")
+    ro.add_argument("--first-seed", type=int, default=0, help="with --grid: start-pose draws "
+                    "FIRST .. FIRST + SEEDS - 1 (default 0, the evaluation's; choose execution "
+                    "options on others, e.g. 100)")  # fmt: skip
+    _execution_options(ro)
     ro.add_argument("--time-limit", type=float, default=None,
                     help="s (default 1.5 x the longest demonstration)")  # fmt: skip
     ro.add_argument(
@@ -382,7 +420,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="its demonstrations (default: found in the cache by its dataset key)",
     )
     ev.add_argument("--seeds", type=int, default=5, help="rollouts per condition (default 5)")
-    ev.add_argument("--execution", default="ensemble", help="ensemble (default) or chunk")
+    _execution_options(ev)
     ev.add_argument(
         "--time-limit", type=float, default=None, help="s (default 1.5 x the longest demonstration)"
     )
@@ -404,6 +442,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="results", help="results root (default results/)")
     rep.add_argument("--device", default="cpu", help="torch device of the trainings: cpu "
                      "(default) or cuda; rollouts and evaluation run on the CPU")  # fmt: skip
+    rep.add_argument("--jobs", type=int, default=None, help="worker processes for the "
+                     "independent trainings and evaluations (default: one per core)")  # fmt: skip
     rep.add_argument("--no-progress", action="store_true", help="hide progress bars")
     rep.set_defaults(func=_reproduce)
     bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
@@ -415,6 +455,16 @@ def build_parser() -> argparse.ArgumentParser:
                        "trained first if it is not cached)")  # fmt: skip
     bench.set_defaults(func=_bench)
     return parser
+
+
+def _execution_options(parser: argparse.ArgumentParser) -> None:
+    from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, EXECUTIONS
+
+    parser.add_argument("--execution", default=DEFAULT_EXECUTION, choices=EXECUTIONS,
+                        help=f"how chunks are played (default {DEFAULT_EXECUTION})")  # fmt: skip
+    parser.add_argument("--ensemble-m", type=float, default=ENSEMBLE_M,
+                        help=f"temporal-ensembling rate m with --execution ensemble (default "
+                        f"{ENSEMBLE_M:g}, ACT's)")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,6 +6,10 @@ the commanded level of the axis under evaluation (pooling the other), a line y =
 to the group means, and compared with the demonstrations' reference line y = a x + b: MDE (with
 the paper's common normaliser R, and the original per-coefficient one) and the slope ratio c / a.
 
+Teacher-forced, the evaluation also records what the policy's chunks look like on the held-out
+demonstrations (:mod:`bimode_edu.fidelity`): whether they move like the recorded future, and how
+strongly the speed command decides their pace.
+
 Two studies the paper leaves open are computed here too:
 
 * **cross-axis interference** (:func:`interference`): how much the physical feature moves when
@@ -33,11 +37,12 @@ import numpy as np
 
 from .dataset import Demonstrations, Normalizer, at_policy_rate, load_dataset
 from .episode import LEVELS
+from .fidelity import teacher_forced_report
 from .files import sha256_file, write_json
 from .metrics import Line, compare_lines, fit_line, reference_lines, state_features
 from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, TrainedPolicy, run_rollouts
 
-EVALUATION_FORMAT = "bimode-edu-evaluation/1"
+EVALUATION_FORMAT = "bimode-edu-evaluation/2"
 #: Directive levels never demonstrated, asked for by the unseen-levels study.
 UNSEEN_LEVELS = (0.25, 0.75)
 #: Relative tolerance when a checkpoint's normalisation is compared with one refitted on the
@@ -308,6 +313,10 @@ def evaluate_policy(
     trials = [(yt, yp, s) for yt in LEVELS for yp in LEVELS for s in range(settings.seeds)]
     start = time.perf_counter()
     rows = rollout_rows(policy, trials, settings, progress)
+    state = policy.checkpoint
+    teacher_forced = teacher_forced_report(
+        policy, demos, state["val_episodes"], state["train_episodes"]
+    )
     return {
         "format": EVALUATION_FORMAT,
         "checkpoint": str(checkpoint),
@@ -320,6 +329,7 @@ def evaluate_policy(
         **success_rate(rows),
         "axes": axis_metrics(rows, reference),
         "interference": interference(rows, reference),
+        "teacher_forced": teacher_forced,
         "rows": rows,
         "wall_s": time.perf_counter() - start,
     }

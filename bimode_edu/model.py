@@ -7,16 +7,20 @@ torque of 5 joints), normalised.
 * CVAE encoder: [CLS, state, action_1..action_k] -> mu, logvar of z = (z_c, z_u).
 * Main encoder: [latent token, state token]; the latent token is proj(z_c), or proj(z_c, z_u) when
   ``use_zu`` (Factor B).
-* Decoder (DETR style): k learned query embeddings over a zero target; every layer's output is used
-  by the next and the LAST layer's feeds the action head (ACT returned the first layer's: fixed).
+* Decoder (DETR style): k learned query (position) embeddings, one per chunk step; the residual
+  stream starts from them rather than from zeros (a departure from DETR and ACT, see
+  :meth:`BiModePolicy.decode`: with two memory tokens a zero start learns a flat chunk). Every
+  layer's output is used by the next and the LAST layer's feeds the action head (ACT returned the
+  first layer's: fixed).
 * adaLN-Zero (Factor A, ``decoder_conditioning``): one MLP maps z_c to a scale, shift and gate for
   each of the three sub-layers of every decoder layer; its output layer starts at zero, so at
   initialisation the modulated decoder computes exactly what the plain one does:
       h <- h + (1 + alpha) F((1 + gamma) LN(h) + beta)
-  (the residual gate is 1 + alpha, not alpha: the DETR decoder's residual stream starts at zero, and
-  alpha alone would close every branch at initialisation). Cross-attention modulates the queries
-  only. Decoder LayerNorms carry no affine parameters in every configuration, so the ablation's
-  configurations differ only in the two factors.
+  (the residual gate is 1 + alpha, not alpha: everything that depends on the observation enters
+  the stream through the branches, and alpha alone would close every branch at initialisation,
+  leaving the decoder's output the query embeddings, the same for every observation).
+  Cross-attention modulates the queries only. Decoder LayerNorms carry no affine parameters in
+  every configuration, so the ablation's configurations differ only in the two factors.
 * Modifier heads: per constrained dimension s, an MLP (widths [3, 3]) maps z_c,s to a logit.
 """
 
@@ -59,6 +63,10 @@ PRESETS = {
         chunk=50,
         batch_size=32,
         steps=6000,
+        # The paper's 1e-4 is for its 51 M-parameter model; this 0.5 M one is still far from
+        # converged with it after 6000 steps (held-out L1 0.101 against 0.097, and chunks that
+        # move less; seed 0, bimode). Chosen on held-out demonstrations, never on the rollouts.
+        lr=3e-4,
     ),
     "quick": dict(
         d_model=32,
@@ -350,7 +358,14 @@ class BiModePolicy(nn.Module):
             memory = layer(memory, self.enc_pos)
         memory = self.enc_norm(memory)
         mod = self.modulation(z_c)
-        h = torch.zeros(state.shape[0], c.chunk, c.d_model, device=state.device)  # zero target
+        # The stream starts from the query embeddings, not from zeros (DETR's and ACT's "zero
+        # target", with the queries added only to the attention inputs). Departure measured: with
+        # proprioception only the memory is two tokens (latent, state), so from zeros no
+        # sub-layer has content that depends on the chunk step (self-attention averages
+        # identical values, cross-attention mixes two), the step reaches the output only
+        # through two attention weights per head, and the cpu preset learned a flat chunk, one
+        # point per 0.5 s (fidelity.chunk_fidelity ~0.01; N(0, 1) queries as in ACT: ~0.07).
+        h = self.query_pos.expand(state.shape[0], -1, -1)  # (B, k, D)
         for i, layer in enumerate(self.dec_layers):
             h = layer(h, self.query_pos, memory, self.enc_pos, mod[:, i])
         actions = self.action_head(self.dec_norm(h))

@@ -52,3 +52,42 @@ def plot_latents(model, data, commands: torch.Tensor, max_points: int = 3000):
     axes[2].set_title("z_c coloured by force level", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def plot_chunks(policy, demos, episodes, every_s: float = 0.4, window_s: float | None = 4.0):
+    """Teacher-forced chunks beside the recorded future: per episode (one panel each), the
+    recorded leader's Joint1 (grey) and, every ``every_s`` s, the chunk the policy predicts from
+    the recorded follower state at that moment under its latent command (coloured). A flat chunk
+    shows as a horizontal dash; a good one lies on the grey line. ``window_s``: the first that
+    many seconds of the strokes (None: the whole episode)."""
+    from .dataset import POLICY_RATE_HZ, at_policy_rate
+
+    fig, axes = plt.subplots(1, len(episodes), figsize=(4.3 * len(episodes), 3.2), squeeze=False)
+    k = policy.chunk
+    for ax, i in zip(axes[0], episodes, strict=True):
+        ep = demos.episodes[i]
+        t, follower, leader = at_policy_rate(ep)
+        start = float(ep.stroke_times[0]) - 0.3
+        stop = len(t) - k if window_s is None else min(len(t) - k, int((start + window_s) * 100))
+        queries = np.arange(int(start * POLICY_RATE_HZ), stop, int(every_s * POLICY_RATE_HZ))
+        z = np.repeat(policy.latent(ep.y_temp, ep.y_phys)[None], len(queries), axis=0)
+        chunks = policy.predict(follower[queries], z)  # (Q, k, 15)
+        sel = (t >= start) & (t <= t[min(stop + k, len(t) - 1)])
+        ax.plot(t[sel], leader[sel, 0], color="0.6", lw=2.5, label="recorded leader")
+        colour = level_colour(ep.y_temp)
+        for n, q in enumerate(queries):
+            label = "predicted chunks" if n == 0 else None
+            ax.plot(t[q + 1 : q + 1 + k], chunks[n, :, 0], color=colour, lw=1.2, label=label)
+            ax.plot(t[q], follower[q, 0], "o", ms=3, color="k")
+        name = SPEED_NAMES.get(ep.y_temp, f"speed {ep.y_temp:g}")
+        ax.set_title(f"{name}, force {ep.y_phys:g} (episode {i})", fontsize=9)
+        ax.set_xlabel("time (s)")
+    axes[0, 0].set_ylabel("Joint1 (rad)")
+    axes[0, 0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(
+        f"Teacher-forced chunks ({k} steps = {k / POLICY_RATE_HZ:g} s) against the recorded "
+        "future (dots: the state each chunk starts from)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    return fig

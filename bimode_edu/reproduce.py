@@ -39,6 +39,7 @@ from .evaluation import (
 )
 from .files import atomic_write, file_lock, provenance, save_figure, write_json
 from .model import PRESETS, PolicyConfig
+from .pool import THREADS, Job, default_workers, run_jobs
 from .results import LABELS, markdown, table, unseen_markdown
 from .train import ensure_policy, finished, load_checkpoint, policy_dir, resolve_device
 
@@ -49,6 +50,13 @@ EVALUATION = {
     "cpu": EvaluationSettings(seeds=5),
     "paper": EvaluationSettings(seeds=5),
 }
+#: What the quick preset's numbers are (the first lines of its table.md).
+QUICK_NOTE = (
+    "**Quick preset: a check that every stage runs, not a result.** Its policies train for "
+    "seconds on 9 demonstrations and are not expected to wipe (TSR 0 is normal); a cell with "
+    "— has nothing to measure (no rollout completed three strokes at some level). Run "
+    "`--preset cpu` for the experiment.\n\n"
+)
 #: Demonstrations per condition that each preset trains on.
 DEMOS_PER_CONDITION = {"quick": 1, "cpu": 5, "paper": 5}
 #: The showcase rollouts: the three speed directives at moderate force (angle profiles) and the
@@ -61,12 +69,14 @@ SHOWCASE_FPS = 15.0
 
 @dataclass(frozen=True)
 class Plan:
-    """What one reproduction runs: the size preset, the training seeds 0 .. seeds - 1 and the
-    device the trainings run on (rollouts and evaluation always run on the CPU, beside MuJoCo)."""
+    """What one reproduction runs: the size preset, the training seeds 0 .. seeds - 1, the
+    device the trainings run on (rollouts and evaluation always run on the CPU, beside MuJoCo)
+    and how many worker processes share the independent trainings and evaluations."""
 
     preset: str = "cpu"
     seeds: int = 1
     device: str = "cpu"
+    jobs: int | None = None  # worker processes; None: one per core
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -74,6 +84,14 @@ class Plan:
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
             raise ValueError(f"seeds = {self.seeds!r}: expected a positive integer")
         resolve_device(self.device)
+        jobs = self.jobs
+        if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+            raise ValueError(f"jobs = {self.jobs!r}: expected a positive number of processes")
+
+    @property
+    def workers(self) -> int:
+        """Worker processes of the train and evaluate stages."""
+        return self.jobs or default_workers(len(self.runs))
 
     @property
     def settings(self) -> EvaluationSettings:
@@ -106,10 +124,14 @@ class _Stages:
     def __init__(self) -> None:
         self.record: dict[str, dict] = {}
 
-    def start(self, name: str, total: int, progress: bool):
-        self.record[name] = {"wall_s": 0.0, "items": total, "from_cache": 0, "compute_s": 0.0}
+    def start(self, name: str, items: int, progress: bool, total: int | None = None,
+              unit: str = "item", desc: str | None = None):  # fmt: skip
+        """A stage of ``items`` products; its bar counts ``total`` units (default: the items)."""
+        self.record[name] = {"wall_s": 0.0, "items": items, "from_cache": 0, "compute_s": 0.0}
         self._t = time.perf_counter()
-        return tqdm(total=total, desc=name, unit="item", disable=not progress)
+        # disable=None: quiet where the output is not a terminal (a CI log), as tqdm defines it.
+        return tqdm(total=total or items, desc=desc or name, unit=unit,
+                    disable=None if progress else True)  # fmt: skip
 
     def item(self, name: str, compute_s: float, cached: bool) -> None:
         r = self.record[name]
@@ -162,6 +184,45 @@ def _showcase(checkpoint: Path, dataset: Path, settings: EvaluationSettings, pro
     return result, folder, False
 
 
+def _run_key(name: str, seed: int) -> str:
+    return f"{name} seed {seed}"
+
+
+def _steps_done(checkpoint: Path, steps: int) -> int:
+    """Training steps a cached (finished or stopped) run already holds."""
+    if not checkpoint.is_file():
+        return 0
+    try:
+        return min(int(load_checkpoint(checkpoint)["step"]), steps)
+    except ValueError:  # unreadable: ensure_policy starts it over
+        return 0
+
+
+def _train_job(name: str, preset: str, seed: int, n_demos: int, device: str, report=None) -> str:
+    """Worker: one training of the ablation (cached, resumed if stopped)."""
+    config = PolicyConfig.named(name, preset)
+    path = ensure_policy(
+        config, seed=seed, demos_per_condition=n_demos, progress=False, device=device, report=report
+    )
+    return str(path)
+
+
+def _evaluate_job(checkpoint: str, dataset: str, settings: EvaluationSettings, report=None):
+    """Worker: the paper's evaluation of one checkpoint (cached)."""
+    return ensure_evaluation(checkpoint, dataset, settings)
+
+
+def _unseen_job(checkpoint: str, dataset: str, rows, settings: EvaluationSettings, report=None):
+    """Worker: the unseen-level study of one checkpoint (cached)."""
+    return ensure_unseen(checkpoint, dataset, rows, settings)
+
+
+def _showcase_job(checkpoint: str, dataset: str, settings: EvaluationSettings, report=None):
+    """Worker: the showcase rollouts (cached); their folder as a string."""
+    result, folder, cached = _showcase(Path(checkpoint), Path(dataset), settings, False)
+    return result, str(folder), cached
+
+
 def _smooth_torque(r) -> np.ndarray:
     from .task_plots import smooth
 
@@ -193,11 +254,12 @@ def reproduce(
     progress: bool = True,
     command: str | None = None,
     device: str = "cpu",
+    jobs: int | None = None,
 ) -> dict:
     """Run (or resume) the whole experiment and write ``out/<preset>/``; returns the record
     written as ``table.json`` with the paths of every artefact under ``"files"``. Two runs of
     one preset at once take turns (a lock in the cache); the second reuses the first's work."""
-    plan = Plan(preset, seeds, device)
+    plan = Plan(preset, seeds, device, jobs)
     with file_lock(cache_root() / "locks" / f"reproduce-{preset}.lock"):
         return _run(plan, Path(out), progress, command)
 
@@ -229,47 +291,80 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
     bar.update(1)
     stages.finish("dataset", bar)
 
-    checkpoints: dict[tuple[str, int], Path] = {}
-    bar = stages.start("train", len(plan.runs), progress)
-    for name, s in plan.runs:
-        bar.set_postfix_str(f"{name} seed {s}")
+    workers = plan.workers
+    runs = plan.runs
+    steps = PRESETS[preset]["steps"]
+    jobs, cached_runs = [], set()
+    for name, s in runs:
         config = PolicyConfig.named(name, preset)
-        cached = finished(policy_dir(config, s, dataset, plan.device) / "checkpoint.pt")
-        path = ensure_policy(config, seed=s, demos_per_condition=n_demos, progress=False,
-                             device=plan.device)  # fmt: skip
-        checkpoints[(name, s)] = path
-        stages.item("train", load_checkpoint(path)["wall_s"], cached)
-        bar.update(1)
+        ckpt = policy_dir(config, s, dataset, plan.device) / "checkpoint.pt"
+        if finished(ckpt):
+            cached_runs.add((name, s))
+        jobs.append(
+            Job(
+                _run_key(name, s),
+                _train_job,
+                (name, preset, s, n_demos, plan.device),
+                size=steps,
+                done=_steps_done(ckpt, steps),
+            )
+        )
+    bar = stages.start("train", len(runs), progress, total=steps * len(runs), unit="step")
+    # Trainings on an accelerator share it one after another; CPU trainings take a core each.
+    paths = run_jobs(jobs, workers if plan.device == "cpu" else 1, bar)
+    checkpoints = {(name, s): Path(paths[_run_key(name, s)]) for name, s in runs}
+    for run in runs:
+        wall = load_checkpoint(checkpoints[run])["wall_s"]
+        stages.item("train", wall, run in cached_runs)
     stages.finish("train", bar)
 
     evaluations: dict[str, list[dict]] = {name: [] for name in LABELS}
-    bar = stages.start("evaluate", len(plan.runs), progress)
-    for name, s in plan.runs:
-        bar.set_postfix_str(f"{name} seed {s}")
-        path = checkpoints[(name, s)]
-        cached = evaluation_path(path, dataset, settings, "grid").is_file()
-        result = ensure_evaluation(path, dataset, settings)
+    jobs = [
+        Job(_run_key(name, s), _evaluate_job, (str(checkpoints[(name, s)]), str(dataset), settings))
+        for name, s in runs
+    ]
+    cached = {
+        j.key for j in jobs if evaluation_path(j.args[0], dataset, settings, "grid").is_file()
+    }
+    bar = stages.start("evaluate", len(jobs), progress)
+    results = run_jobs(jobs, workers, bar)
+    for name, s in runs:
+        result = results[_run_key(name, s)]
         evaluations[name].append(result)
-        stages.item("evaluate", result["wall_s"], cached)
-        bar.update(1)
+        stages.item("evaluate", result["wall_s"], _run_key(name, s) in cached)
     stages.finish("evaluate", bar)
 
-    unseen = []
-    bar = stages.start("unseen", plan.seeds, progress)
-    for s in range(plan.seeds):
-        path = checkpoints[("bimode", s)]
-        cached = evaluation_path(path, dataset, settings, "unseen").is_file()
-        u = ensure_unseen(path, dataset, evaluations["bimode"][s]["rows"], settings)
-        unseen.append(u)
-        stages.item("unseen", u["wall_s"], cached)
-        bar.update(1)
+    # The unseen-level study and the showcase are independent: they share one pool.
+    bimode = [str(checkpoints[("bimode", s)]) for s in range(plan.seeds)]
+    jobs = [
+        Job(
+            f"unseen seed {s}",
+            _unseen_job,
+            (bimode[s], str(dataset), evaluations["bimode"][s]["rows"], settings),
+        )
+        for s in range(plan.seeds)
+    ]
+    jobs.append(Job("showcase", _showcase_job, (bimode[0], str(dataset), settings)))
+    cached = {
+        j.key
+        for j in jobs[:-1]
+        if evaluation_path(j.args[0], dataset, settings, "unseen").is_file()
+    }
+    bar = stages.start("unseen", plan.seeds, progress, total=len(jobs), desc="unseen + showcase")
+    results = run_jobs(jobs, workers, bar)
+    unseen = [results[f"unseen seed {s}"] for s in range(plan.seeds)]
+    for s, u in enumerate(unseen):
+        stages.item("unseen", u["wall_s"], f"unseen seed {s}" in cached)
+    show, show_dir, show_cached = results["showcase"]
+    show_dir = Path(show_dir)
     stages.finish("unseen", bar)
-
-    bar = stages.start("showcase", 1, progress)
-    show, show_dir, cached = _showcase(checkpoints[("bimode", 0)], dataset, settings, False)
-    stages.item("showcase", show["wall_s"], cached)
-    bar.update(1)
-    stages.finish("showcase", bar)
+    stages.record["showcase"] = {
+        "wall_s": stages.record["unseen"]["wall_s"],
+        "items": 1,
+        "from_cache": int(show_cached),
+        "compute_s": show["wall_s"],
+        "ran_beside": "unseen",
+    }
 
     bar = stages.start("report", 1, progress)
     demo_interference = interference(demonstration_rows(demos), dataset_reference(demos))
@@ -300,6 +395,7 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
     files["table.md"] = atomic_write(
         folder / "table.md",
         f"# Reproduced experiment: preset `{preset}`\n\n"
+        + (QUICK_NOTE if preset == "quick" else "")
         + markdown(record)
         + "\n## Unseen directive levels (Bi-MoDe)\n\n"
         + unseen_markdown(unseen),
@@ -333,6 +429,8 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         "preset": preset,
         "training_seeds": list(range(plan.seeds)),
         "training_device": str(plan.device),
+        "workers": plan.workers,
+        "torch_threads_per_job": THREADS,
         "evaluation": asdict(settings),
         "dataset_key": demos.manifest["dataset_key"],
         "checkpoints": {

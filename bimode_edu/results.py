@@ -102,6 +102,8 @@ def table(evaluations: Mapping[str, Sequence[dict]], demonstrations: dict | None
             k: spread([e["interference"][k]["fraction"] for e in evs])
             for k in evs[0]["interference"]
         }
+        if all("teacher_forced" in e for e in evs):
+            row["teacher_forced"] = teacher_forced_summary([e["teacher_forced"] for e in evs])
         rows.append(row)
     return {
         "rows": rows,
@@ -109,6 +111,86 @@ def table(evaluations: Mapping[str, Sequence[dict]], demonstrations: dict | None
         "paper": PAPER_TABLE_II,
         "demonstrations": demonstrations,
     }
+
+
+def teacher_forced_summary(reports: Sequence[dict]) -> dict:
+    """Over seeds (:func:`~bimode_edu.fidelity.teacher_forced_report` of each): the chunk
+    displacement ratio at 0.5 s and the L1 error per speed level, the departure's predicted over
+    demonstrated displacement per speed command, and the cruise leverage."""
+    fidelity = [r["chunk_fidelity"] for r in reports]
+    leverage = [r["directive_leverage"] for r in reports]
+    levels = list(fidelity[0]["by_speed"])
+    commands = list(leverage[0]["temporal"]["departure"]["by_command"])
+    return {
+        "on": reports[0]["on"],
+        "ratio_0.5s": {
+            v: spread([f["by_speed"][v]["ratio_0.5s"] for f in fidelity]) for v in levels
+        },
+        "ratio_0.1s": {
+            v: spread([f["by_speed"][v]["ratio_0.1s"] for f in fidelity]) for v in levels
+        },
+        "l1": spread([f["all"]["l1"] for f in fidelity]),
+        "departure_ratio": {
+            c: spread([x["temporal"]["departure"]["by_command"][c]["ratio"] for x in leverage])
+            for c in commands
+        },
+        "press_ratio": {
+            c: spread([x["physical"]["press"]["by_command"][c]["ratio"] for x in leverage])
+            for c in commands
+        },
+        "cruise_leverage": spread([x["temporal"]["cruise"]["leverage"] for x in leverage]),
+        "cruise_demonstrated_leverage": leverage[0]["temporal"]["cruise"]["demonstrated_leverage"],
+    }
+
+
+def teacher_forced_markdown(rows: Sequence[dict]) -> str:
+    """Two teacher-forced tables: how chunks move (displacement ratio per speed level, L1), and
+    how strongly the commands decide them (departure and press per command, cruise leverage)."""
+    rows = [r for r in rows if "teacher_forced" in r]
+    if not rows:
+        return ""
+    first = rows[0]["teacher_forced"]
+    levels, commands = list(first["ratio_0.5s"]), list(first["departure_ratio"])
+
+    def table_of(columns: list[str], cells) -> str:
+        head = "| Configuration | " + " | ".join(columns) + " |\n|---|" + ":-:|" * len(columns)
+        return (
+            head
+            + "\n"
+            + "".join(
+                f"| {r['label']} | " + " | ".join(cells(r["teacher_forced"])) + " |\n" for r in rows
+            )
+        )
+
+    chunks = table_of(
+        [f"speed {v}: 0.5 s ratio" for v in levels] + ["L1 (normalised)"],
+        lambda t: [_cell(t["ratio_0.5s"][v], 2) for v in levels] + [_cell(t["l1"], 3)],
+    )
+    demo = first["cruise_demonstrated_leverage"]
+    leverage = table_of(
+        [f"departure, speed {c}" for c in commands]
+        + [f"press, force {c}" for c in commands]
+        + [f"cruise fast / slow (demonstrations {demo:.2f})"],
+        lambda t: (
+            [_cell(t["departure_ratio"][c], 2) for c in commands]
+            + [_cell(t["press_ratio"][c], 2) for c in commands]
+            + [_cell(t["cruise_leverage"], 2)]
+        ),
+    )
+    return (
+        f"## Teacher-forced chunks ({first['on']} demonstrations)\n\n"
+        + chunks
+        + "\nPredicted over recorded Joint1 displacement within a chunk (least squares; 1 moves as "
+        "demonstrated, 0 is a flat chunk), and the L1 error along the chunk.\n\n"
+        + "## Command leverage, teacher-forced (predicted over demonstrated; 1 = as demonstrated)"
+        + "\n\n"
+        + leverage
+        + "\nDeparture: Joint1 displacement over the next chunk from standing pressed before the "
+        "first stroke. Press: the Joint2/3 press at the end of the next chunk from hovering just "
+        "before the pad lands. In both, nothing in the state tells the level: only the command "
+        "can. Cruise: the predicted displacement under the fast command over that under the slow "
+        "one, from the same mid-stroke states (1: the policy keeps whatever pace it has).\n"
+    )
 
 
 def _cell(s: dict, digits: int = 3) -> str:
@@ -182,7 +264,9 @@ def markdown(record: dict) -> str:
         f"R = {ref['temporal']['R']:.3f} s\n"
         f"- physical: y = {ref['physical']['a']:.3f} x + {ref['physical']['b']:.3f} Nm, "
         f"R = {ref['physical']['R']:.3f} Nm\n\n"
-        "## Cross-axis interference (fraction of the demonstrated range; 0 = none)\n\n" + inter
+        "## Cross-axis interference (fraction of the demonstrated range; 0 = none)\n\n"
+        + inter
+        + ("\n" + teacher_forced_markdown(rows) if any("teacher_forced" in r for r in rows) else "")
     )
 
 

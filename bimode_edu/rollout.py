@@ -16,9 +16,12 @@ Two ways to turn chunks into a reference (``execution``):
   ACT uses m = 0.01 (older chunks weigh more); m < 0 weighs the newer ones more.
 * ``"chunk"``: query every k steps and play each chunk out open loop.
 
-The defaults were chosen by measurement on the 45 rollouts of the grid with the cpu-preset policy
-(README, "Closed-loop rollouts"): plain chunks complete no stroke, ACT's m = 0.01 lags and rounds
-the strokes off before the ends (task success 0 % and 42 %); m = -0.05 completes every rollout.
+The default was chosen by measurement with the cpu-preset Bi-MoDe policy (training seed 0) on
+the 9 conditions x rollout seeds 100-104, which the evaluation (seeds 0-4) never uses: by task
+success, then by the mean of the two MDEs. Plain chunks completed 45/45 (MDE 0.047 temporal,
+0.046 physical); ACT's ensembling with m = 0.01 45/45 (0.068, 0.083), m = 0 40/45 and m = -0.05
+40/45, the failures all slow strokes that stalled at an end (README, "Closed-loop rollouts";
+``bimode-edu rollout --grid --first-seed 100``).
 
 A directive in [0, 1] on each axis maps to the latent command z_c by piecewise-linear
 interpolation between the checkpoint's per-level medians, so levels never demonstrated can be
@@ -49,12 +52,11 @@ from .sim import BilateralSim
 from .whiteboard import INK_EVERY, SCENE, STROKE_AMPLITUDE, BoardContact, initial_pose
 
 EXECUTIONS = ("ensemble", "chunk")
-#: Chosen by measurement (see the module docstring and README, "Closed-loop rollouts").
-DEFAULT_EXECUTION = "ensemble"
-#: Temporal-ensembling rate m (per policy step): weights exp(-m i), i = 0 for the oldest chunk.
-#: ACT's 0.01 favours old predictions; -0.05 (newest chunk weighted e^(0.05 (k-1)) = 12 x the
-#: oldest at k = 50) was the best of -0.1 ... 0.01 by task success.
-ENSEMBLE_M = -0.05
+#: Chosen by measurement on rollout seeds the evaluation does not use (module docstring).
+DEFAULT_EXECUTION = "chunk"
+#: Temporal-ensembling rate m (per policy step) of ``execution="ensemble"``: weights exp(-m i),
+#: i = 0 for the oldest chunk; ACT's 0.01 favours old predictions.
+ENSEMBLE_M = 0.01
 #: Time limit of a rollout, as a multiple of the longest training demonstration.
 TIME_LIMIT_FACTOR = 1.5
 #: The cleaner is kept on the board if the pad touches it for this share of the sweeping.
@@ -76,17 +78,31 @@ class TrainedPolicy:
     def __init__(self, path: str | os.PathLike) -> None:
         from .train import load_policy
 
+        self._setup(path, *load_policy(path))
+
+    @classmethod
+    def from_parts(cls, model, normalizer: Normalizer, checkpoint: dict,
+                   name: object = "(in memory)") -> TrainedPolicy:  # fmt: skip
+        """A policy from a model in memory (put in eval mode) and its checkpoint dict, which must
+        hold the latent commands: e.g. at the end of a training run, before anything is written."""
+        self = cls.__new__(cls)
+        self._setup(name, model, normalizer, checkpoint)
+        return self
+
+    def _setup(self, path, model, normalizer: Normalizer, checkpoint: dict) -> None:
         self.path = path
-        self.model, self.normalizer, self.checkpoint = load_policy(path)
+        self.model, self.normalizer, self.checkpoint = model.eval(), normalizer, checkpoint
         self.config = self.model.config
         self.commands = np.asarray(self.checkpoint["latent_commands"], dtype=float)  # (S, 3)
         self.levels = tuple(self.checkpoint.get("levels", LEVELS))
+        # A level that no training demonstration had (a run on a few chosen episodes) has no
+        # command (NaN); every axis needs at least one.
         if (
             self.commands.shape != (self.config.latent_c, len(self.levels))
-            or not np.isfinite(self.commands).all()
+            or not np.isfinite(self.commands).any(axis=1).all()
         ):
-            raise ValueError(f"{path}: latent commands {self.commands.shape} are not one finite "
-                             f"value per axis and level {self.levels}")  # fmt: skip
+            raise ValueError(f"{path}: latent commands {self.commands.shape} are not one value "
+                             f"per axis and level {self.levels}")  # fmt: skip
         self.longest_demonstration_s = self.checkpoint.get("longest_demonstration_s")
 
     @property
@@ -94,9 +110,15 @@ class TrainedPolicy:
         return self.config.chunk
 
     def latent(self, y_temp: float, y_phys: float) -> np.ndarray:
-        """z_c (S,) for a directive in [0, 1]^2: piecewise-linear between the level medians."""
+        """z_c (S,) for a directive in [0, 1]^2: piecewise-linear between the level medians
+        (held at the nearest level with a command beyond the ones trained on)."""
         y = (check_directive("y_temp", y_temp), check_directive("y_phys", y_phys))
-        return np.array([np.interp(y[s], self.levels, self.commands[s]) for s in range(len(y))])
+        levels = np.asarray(self.levels)
+        out = []
+        for s, command in enumerate(self.commands):
+            ok = np.isfinite(command)  # all of them, unless trained on a few episodes
+            out.append(np.interp(y[s], levels[ok], command[ok]))
+        return np.array(out)
 
     @torch.no_grad()
     def predict(self, state: np.ndarray, z_c: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import io
 import os
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import torch
@@ -23,8 +24,9 @@ from tqdm.auto import tqdm
 from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
 from .files import atomic_write, provenance, write_json
 from .model import BiModePolicy, PolicyConfig, losses
+from .pool import torch_threads
 
-CHECKPOINT_FORMAT = "bimode-edu-policy/3"
+CHECKPOINT_FORMAT = "bimode-edu-policy/4"  # 4: the decoder stream starts from its queries
 LEVELS = (0.0, 0.5, 1.0)
 
 
@@ -56,15 +58,23 @@ def _device_of(model: BiModePolicy) -> torch.device:
     return next(model.parameters()).device
 
 
-def _evaluate(model: BiModePolicy, data: ChunkDataset, batch: int = 512) -> dict[str, float]:
-    """Mean losses over a whole dataset in eval mode (posterior mean, no dropout)."""
+#: Validation uses every VAL_STRIDE-th held-out sample: neighbouring 10 ms samples are nearly the
+#: same chunk, and the full pass cost about 12 % of a cpu-preset run.
+VAL_STRIDE = 4
+
+
+def _evaluate(model: BiModePolicy, data: ChunkDataset, batch: int = 512,
+              stride: int = VAL_STRIDE) -> dict[str, float]:  # fmt: skip
+    """Mean losses over every ``stride``-th sample of a dataset in eval mode (posterior mean, no
+    dropout)."""
     model.eval()
     device = _device_of(model)
     sums: dict[str, float] = {}
     n = 0
+    every = torch.arange(0, len(data), stride)
     with torch.no_grad():
-        for start in range(0, len(data), batch):
-            idx = torch.arange(start, min(start + batch, len(data)))
+        for start in range(0, len(every), batch):
+            idx = every[start : start + batch]
             out = losses(model, data.batch(idx, device))
             for k, v in out.items():
                 sums[k] = sums.get(k, 0.0) + float(v) * len(idx)
@@ -74,46 +84,46 @@ def _evaluate(model: BiModePolicy, data: ChunkDataset, batch: int = 512) -> dict
 
 
 @torch.no_grad()
-def latent_commands(model: BiModePolicy, data: ChunkDataset, batch: int = 1024) -> torch.Tensor:
-    """(S, 3): per constrained dimension s, the median posterior-mean z_c,s of the samples whose
-    label y_s is 0, 0.5 and 1 (paper, "Inference")."""
+def posterior_means(model: BiModePolicy, data: ChunkDataset, batch: int = 1024):
+    """(z_c (N, S), labels (N, 2), episode (N,)): the encoder's posterior-mean z_c of every
+    sample of ``data``, in eval mode, on the CPU. One pass serves both the latent commands and
+    their classification check. The model's train/eval mode is restored afterwards."""
+    was_training = model.training
     model.eval()
     device = _device_of(model)
-    mus, labels = [], []
+    zs, labels, owners = [], [], []
     for start in range(0, len(data), batch):
         b = data.batch(torch.arange(start, min(start + batch, len(data))), device)
         mu, _ = model.encode_posterior(b["state"], b["actions"], b["pad"])
-        mus.append(mu[:, : model.config.latent_c].cpu())
+        zs.append(mu[:, : model.config.latent_c].cpu())
         labels.append(b["labels"].cpu())
-    mu, lab = torch.cat(mus), torch.cat(labels)
+        owners.append(b["episode"].cpu())
+    model.train(was_training)
+    return torch.cat(zs), torch.cat(labels), torch.cat(owners)
+
+
+def latent_commands(model: BiModePolicy, data: ChunkDataset, posterior=None) -> torch.Tensor:
+    """(S, 3): per constrained dimension s, the median posterior-mean z_c,s of the samples whose
+    label y_s is 0, 0.5 and 1 (paper, "Inference"). ``posterior``: :func:`posterior_means` of
+    ``data`` if already computed."""
+    mu, lab, _ = posterior if posterior is not None else posterior_means(model, data)
     out = torch.full((model.config.latent_c, len(LEVELS)), float("nan"))
     for s in range(model.config.latent_c):
         for j, level in enumerate(LEVELS):
             sel = (lab[:, s] - level).abs() < 1e-6
             if sel.any():
                 out[s, j] = mu[sel, s].median()
-    model.train()
     return out
 
 
-def latent_classification(model: BiModePolicy, data: ChunkDataset, commands: torch.Tensor) -> dict:
+def latent_classification(model: BiModePolicy, data: ChunkDataset, commands: torch.Tensor,
+                          posterior=None) -> dict:  # fmt: skip
     """How well z_c separates the levels: per axis, the share whose posterior-mean z_c,s is
     nearest the median (command) of its own label level, counted over every training sample
     ("per_sample") and over demonstrations, each represented by the median z_c of its samples
     ("per_demonstration"). A short chunk at a stroke's turning point looks alike at every speed,
     so the per-sample figure of the temporal axis is the lower one."""
-    model.eval()
-    device = _device_of(model)
-    zs, labels, owners = [], [], []
-    with torch.no_grad():
-        for start in range(0, len(data), 1024):
-            b = data.batch(torch.arange(start, min(start + 1024, len(data))), device)
-            mu, _ = model.encode_posterior(b["state"], b["actions"], b["pad"])
-            zs.append(mu[:, : model.config.latent_c].cpu())
-            labels.append(b["labels"].cpu())
-            owners.append(b["episode"].cpu())
-    model.train()
-    z, lab, owner = torch.cat(zs), torch.cat(labels), torch.cat(owners)
+    z, lab, owner = posterior if posterior is not None else posterior_means(model, data)
 
     def accuracy(z, lab):
         nearest = (z[:, :, None] - commands[None]).abs().argmin(dim=2)  # (N, S)
@@ -144,8 +154,14 @@ def train(
     checkpoint_every: int | None = None,
     stop_after: int | None = None,
     device: str | torch.device = "cpu",
+    episodes: Sequence[int] | None = None,
+    report: Callable[[int], None] | None = None,
 ) -> Path:
     """Train ``config`` on the dataset in ``dataset_dir``; returns ``out/checkpoint.pt``.
+
+    ``episodes``: train on these demonstrations only, with no validation (e.g. overfitting one or
+    two demonstrations, the classic first check that a model can learn what it is shown);
+    default: all but one per condition, which are held out for validation.
 
     ``device`` ("cpu", "cuda", ...) holds the model and each batch; the sampling generator stays on
     the CPU, so the batches drawn are the same on every device, and the checkpoint is read on the
@@ -153,7 +169,19 @@ def train(
 
     ``stop_after`` ends the run early at that step (as a kill would, after a checkpoint): used to
     show and test that resuming gives the same weights as an uninterrupted run.
+
+    ``report(step)`` is called as the run goes (a parent process's progress bar). On the CPU a run
+    uses :data:`~bimode_edu.pool.THREADS` intra-op threads, alone or beside others, so that a
+    seed fixes it wherever it runs.
     """
+    with torch_threads():
+        return _train(config, dataset_dir, out, seed, resume, progress, eval_every,
+                      checkpoint_every, stop_after, device, episodes, report)  # fmt: skip
+
+
+def _train(config, dataset_dir, out, seed, resume, progress, eval_every, checkpoint_every,
+           stop_after, device, episodes, report) -> Path:  # fmt: skip
+    """:func:`train`'s body."""
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed = {seed!r}: expected a non-negative integer")
     dev = resolve_device(device)
@@ -162,8 +190,12 @@ def train(
     if ckpt_path.exists() and not resume:
         raise ValueError(f"{ckpt_path} exists: pass resume=True (--resume) or choose another out")
     demos = load_dataset(dataset_dir)
-    per_condition = len(demos) // 9
-    train_idx, val_idx = demos.split(val_per_condition=1 if per_condition >= 2 else 0, seed=seed)
+    if episodes is None:
+        per_condition = len(demos) // 9
+        train_idx, val_idx = demos.split(val_per_condition=1 if per_condition >= 2 else 0,
+                                         seed=seed)  # fmt: skip
+    else:
+        train_idx, val_idx = _chosen_episodes(episodes, len(demos), dataset_dir), []
     eps = [at_policy_rate(demos.episodes[i]) for i in train_idx]
     normalizer = Normalizer.fit([e[1] for e in eps], [e[2] for e in eps])
     train_set = ChunkDataset(demos, train_idx, config.chunk, normalizer)
@@ -191,6 +223,8 @@ def train(
         if dev.type == "cuda" and "cuda_rng" in state:
             torch.cuda.set_rng_state(state["cuda_rng"], dev)
         step, log, wall = state["step"], state["log"], state["wall_s"]
+    if report is not None:
+        report(step)
     log_every = max(1, config.steps // 50)  # training losses: 50 points per run
     eval_every = eval_every or max(1, config.steps // 10)  # validation: 10 (it costs a pass)
     checkpoint_every = checkpoint_every or max(1, config.steps // 10)
@@ -231,6 +265,8 @@ def train(
             running = {}
             bar.set_postfix(loss=f"{entry['train_loss']:.3f}")
         bar.update(1)
+        if report is not None and (step % log_every == 0 or step == config.steps):
+            report(step)
         if step % checkpoint_every == 0 or step == config.steps:
             wall = time.perf_counter() - start
             checkpoint()
@@ -238,14 +274,40 @@ def train(
                 bar.close()
                 return ckpt_path
     bar.close()
-    commands = latent_commands(model, train_set)
-    accuracy = latent_classification(model, train_set, commands)
+    posterior = posterior_means(model, train_set)
+    commands = latent_commands(model, train_set, posterior)
+    accuracy = latent_classification(model, train_set, commands, posterior)
+    final = {"latent_commands": commands, "latent_accuracy": accuracy, "levels": list(LEVELS)}
+    final["teacher_forced"] = _teacher_forced(model, normalizer, {**header, **final}, demos)
+    model.train()
     wall = time.perf_counter() - start
-    checkpoint({"latent_commands": commands, "latent_accuracy": accuracy, "levels": list(LEVELS)})
+    checkpoint(final)
     write_json(out / "losses.json", {"log": log, "latent_accuracy": accuracy,
-                                     "latent_commands": commands.tolist(), "wall_s": wall,
+                                     "latent_commands": commands.tolist(),
+                                     "teacher_forced": final["teacher_forced"], "wall_s": wall,
                                      "config": config.to_dict(), "seed": seed})  # fmt: skip
     return ckpt_path
+
+
+def _teacher_forced(model: BiModePolicy, normalizer: Normalizer, state: dict, demos) -> dict:
+    """:func:`~bimode_edu.fidelity.teacher_forced_report` of a finished run, on its held-out
+    demonstrations (on its training ones when it has none, and says so)."""
+    from .fidelity import teacher_forced_report
+    from .rollout import TrainedPolicy
+
+    cpu = BiModePolicy(model.config)  # the CPU copy a rollout would use, in eval mode
+    cpu.load_state_dict({k: v.cpu() for k, v in model.state_dict().items()})
+    cpu.eval()
+    policy = TrainedPolicy.from_parts(cpu, normalizer, state)
+    return teacher_forced_report(policy, demos, state["val_episodes"], state["train_episodes"])
+
+
+def _chosen_episodes(episodes: Sequence[int], n: int, where: object) -> list[int]:
+    chosen = sorted(set(int(i) for i in episodes))
+    if not chosen or chosen[0] < 0 or chosen[-1] >= n or len(chosen) != len(episodes):
+        raise ValueError(f"episodes = {list(episodes)!r}: expected distinct indices of the "
+                         f"{n} demonstrations in {where}")  # fmt: skip
+    return chosen
 
 
 def load_checkpoint(path: str | os.PathLike) -> dict:
@@ -319,6 +381,7 @@ def ensure_policy(
     demos_per_condition: int = 5,
     progress: bool = True,
     device: str | torch.device = "cpu",
+    report: Callable[[int], None] | None = None,
 ) -> Path:
     """The checkpoint of this configuration and seed on the cached dataset: loaded if a finished
     run is cached, trained (or resumed, if a run was stopped) otherwise (:func:`policy_dir`)."""
@@ -338,4 +401,4 @@ def ensure_policy(
 
             shutil.rmtree(out)
     return train(config, dataset, out, seed=seed, resume=path.is_file(), progress=progress,
-                 device=dev)  # fmt: skip
+                 device=dev, report=report)  # fmt: skip

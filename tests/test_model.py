@@ -75,13 +75,32 @@ def test_alpha_gating_closes_the_decoder_at_initialisation():
     state, z_c = torch.randn(B, 15), torch.randn(B, 2)
     z_u = torch.zeros(B, 1)
     actions, hidden = model.decode(state, z_c, z_u, return_hidden=True)
-    assert torch.count_nonzero(hidden) == 0
-    assert torch.allclose(actions, model.action_head.bias.expand_as(actions))  # only the bias
+    # Every branch is closed: the stream holds only the query embeddings, whatever it is shown.
+    assert torch.equal(hidden, model.query_pos.expand_as(hidden))
+    other, _ = model.decode(torch.randn(B, 15), torch.randn(B, 2), z_u, return_hidden=True)
+    assert torch.equal(actions, other)
     ours = BiModePolicy(PolicyConfig.named("bimode", "quick")).eval()
-    _, hidden = ours.decode(state, z_c, z_u, return_hidden=True)
-    assert hidden.abs().max() > 1e-3
+    mine, hidden = ours.decode(state, z_c, z_u, return_hidden=True)
+    assert (hidden - ours.query_pos).abs().max() > 1e-3
+    theirs, _ = ours.decode(torch.randn(B, 15), z_c, z_u, return_hidden=True)
+    assert (mine - theirs).abs().max() > 1e-3  # the observation reaches the output
     with pytest.raises(ValueError, match="gate = 'alpha' needs decoder_conditioning"):
         PolicyConfig.named("baseline", "quick", gate="alpha")
+
+
+@pytest.mark.parametrize("preset", ["quick", "cpu"])
+def test_chunk_steps_differ_from_initialisation(preset):
+    """The decoder's output varies along the chunk from the start, not only across inputs: its
+    stream starts from the per-step query embeddings. From a zero stream (DETR, ACT) with two
+    memory tokens the spread along the chunk is about 0.2-0.5 % of that across samples, and the
+    cpu preset trained into a flat chunk."""
+    torch.manual_seed(0)
+    model = BiModePolicy(PolicyConfig.named("bimode", preset)).eval()
+    with torch.no_grad():
+        actions = model.act(torch.randn(64, 15), torch.randn(64, 2))  # (B, k, 15)
+    along_chunk = actions.std(dim=1).mean()
+    across_samples = actions.std(dim=0).mean()
+    assert along_chunk > 0.05 * across_samples
 
 
 def test_shapes():

@@ -95,8 +95,9 @@ def test_rollouts_are_batched_and_deterministic(quick_run):
         assert not r.success  # half a second holds no three strokes
     # The leader slot holds the policy's reference, which moves once the policy has spoken.
     assert np.abs(np.diff(a[0].theta[:, 0], axis=0)).max() > 0
-    # Chunk execution queries every k steps: another trajectory from the same policy.
-    c = run_rollout(policy, 1.0, 0.0, seed=0, duration=0.5, fps=0, execution="chunk")
+    # Ensembling queries every step (chunks, the default, every k): another trajectory.
+    c = run_rollout(policy, 1.0, 0.0, seed=0, duration=0.5, fps=0, execution="ensemble")
+    assert a[0].execution == "chunk" and c.execution == "ensemble"
     assert not np.array_equal(c.theta, a[0].theta)
 
 

@@ -1,0 +1,124 @@
+"""Teacher-forced checks of what a policy predicts (bimode_edu.fidelity): the measures on known
+predictors, and a trained chunk that must move like the recorded future."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bimode_edu.dataset import Normalizer, at_policy_rate, load_dataset
+from bimode_edu.fidelity import chunk_fidelity, directive_leverage, stroke_phases
+
+K = 50
+
+
+class Oracle:
+    """Predicts the recorded leader chunk of whatever recorded follower state it is given,
+    scaled about the chunk's first step by ``gain`` (1: exact; 0: flat). A state that recurs
+    exactly (standing still before the first stroke) gets the future of its last occurrence."""
+
+    chunk = K
+
+    def __init__(self, demos, gain: float = 1.0, speed_gain=None) -> None:
+        self.gain, self.speed_gain, self.future = gain, speed_gain, {}
+        states, actions = [], []
+        for ep in demos.episodes:
+            _, follower, leader = at_policy_rate(ep)
+            for t in range(len(follower) - K):
+                self.future[follower[t].tobytes()] = leader[t + 1 : t + 1 + K]
+            states.append(follower)
+            actions.append(leader)
+        self.normalizer = Normalizer.fit(states, actions)
+
+    def latent(self, y_temp, y_phys):
+        return np.array([y_temp, y_phys])
+
+    def predict(self, state, z_c):
+        out = np.stack([self.future[s.tobytes()] for s in state])  # (B, k, 15)
+        gain = self.gain if self.speed_gain is None else self.speed_gain(z_c[:, 0])[:, None, None]
+        return out[:, :1] + gain * (out - out[:, :1])
+
+
+@pytest.fixture(scope="module")
+def demos(small):
+    return load_dataset(small)
+
+
+def test_an_exact_chunk_has_ratio_one_and_no_error_a_flat_one_ratio_zero(demos):
+    exact = chunk_fidelity(Oracle(demos), demos)
+    for group in (*exact["by_speed"].values(), exact["all"]):
+        assert group["ratio_0.5s"] == pytest.approx(1.0, abs=1e-3)
+        assert group["ratio_0.1s"] == pytest.approx(1.0, abs=1e-3)
+        assert group["l1"] < 1e-3
+        assert group["joint1_spread_rad"]["predicted"] == pytest.approx(
+            group["joint1_spread_rad"]["recorded"], rel=1e-3
+        )
+    assert set(exact["by_speed"]) == {"0", "0.5", "1"}
+    half = chunk_fidelity(Oracle(demos, gain=0.5), demos)
+    assert half["all"]["ratio_0.5s"] == pytest.approx(0.5, abs=1e-3)
+    assert half["worst_ratio_0.5s"] == pytest.approx(0.5, abs=1e-3)
+    flat = chunk_fidelity(Oracle(demos, gain=0.0), demos)
+    assert flat["all"]["ratio_0.5s"] == pytest.approx(0.0, abs=1e-12)
+    assert flat["all"]["joint1_spread_rad"]["predicted"] == pytest.approx(0.0, abs=1e-12)
+    assert flat["all"]["l1"] > half["all"]["l1"] > 0
+
+
+def test_leverage_compares_each_command_with_its_own_demonstrations(demos):
+    # An oracle that always predicts the state's own recorded future ignores the command: at the
+    # departure its displacement is its own speed's, so the slow command is over-predicted.
+    own = directive_leverage(Oracle(demos), demos)
+    dep = own["temporal"]["departure"]["by_command"]
+    assert dep["0"]["predicted"] == pytest.approx(dep["0.5"]["predicted"])  # command ignored
+    assert dep["0"]["demonstrated"] < dep["0.5"]["demonstrated"] < dep["1"]["demonstrated"]
+    assert dep["0"]["ratio"] > 1.2 and dep["1"]["ratio"] < 0.8
+    assert own["temporal"]["cruise"]["leverage"] == pytest.approx(1.0)
+    assert own["temporal"]["cruise"]["demonstrated_leverage"] > 2.0  # fast cruises far faster
+    press = own["physical"]["press"]["by_command"]
+    assert press["0"]["demonstrated"] < press["0.5"]["demonstrated"] < press["1"]["demonstrated"]
+    assert press["0"]["predicted"] == pytest.approx(press["1"]["predicted"])
+    assert own["physical"]["stroke"]["leverage"] == pytest.approx(1.0)
+    assert own["physical"]["stroke"]["demonstrated_leverage"] > 5.0  # strong presses far harder
+    # Scaling the motion by the commanded speed moves the prediction with the command.
+    follows = directive_leverage(Oracle(demos, speed_gain=lambda y: 0.5 + y), demos)
+    assert follows["temporal"]["cruise"]["leverage"] == pytest.approx(3.0)
+
+
+def test_stroke_phases_follow_the_planned_boundaries():
+    phases = stroke_phases(np.array([1.0, 3.0, 5.0, 7.0]), settle=0.05)
+    assert phases["departure"] == [(t, 1.0) for t in (0.95, 0.96, 0.97, 0.98, 0.99, 1.0)]
+    assert phases["reversal"] == [(2.0, -1.0), (3.0, 1.0), (4.0, -1.0), (5.0, 1.0), (6.0, -1.0)]
+    assert [t for t, _ in phases["cruise"]] == [1.5, 2.5, 3.5, 4.5, 5.5, 6.5]
+    assert phases["stroke"] == phases["cruise"]
+    press = stroke_phases(np.array([2.0, 3.0, 5.0, 7.0]), settle=0.3, press_ramp=0.4)["press"]
+    assert round(press[0][0], 6) == 1.2 and round(press[-1][0], 6) == 1.3
+
+
+def test_bad_input_is_named(demos):
+    with pytest.raises(ValueError, match="episodes is empty"):
+        chunk_fidelity(Oracle(demos), demos, episodes=[])
+
+
+def test_a_briefly_trained_chunk_moves_like_the_recorded_future(small, tmp_path):
+    """Overfitting two demonstrations (fast and slow) for 1000 steps of a small policy: the
+    teacher-forced chunk must carry at least half the recorded Joint1 displacement over 0.5 s at
+    both speeds. A decoder whose stream starts at zero, with two memory tokens, learns a flat
+    chunk here (ratio about 0.05 and 0.2 at this budget): the failure this test exists to catch.
+    The learning rate (1e-3) only makes a one-minute budget enough; both decoders get the same."""
+    from bimode_edu.model import PolicyConfig
+    from bimode_edu.rollout import TrainedPolicy
+    from bimode_edu.train import load_checkpoint, train
+
+    demos = load_dataset(small)
+    labels = [tuple(x) for x in demos.labels]
+    episodes = [labels.index((1.0, 0.5)), labels.index((0.0, 0.5))]
+    config = PolicyConfig.named("bimode", "quick", chunk=K, steps=1000, lr=1e-3)
+    path = train(config, small, tmp_path, seed=0, progress=False, episodes=episodes)
+    fidelity = chunk_fidelity(TrainedPolicy(path), demos, episodes)
+    ratios = {level: g["ratio_0.5s"] for level, g in fidelity["by_speed"].items()}
+    assert set(ratios) == {"0", "1"}
+    assert min(ratios.values()) >= 0.5, ratios
+    stored = load_checkpoint(path)["teacher_forced"]  # train() records the same check
+    assert stored["on"] == "training" and stored["episodes"] == sorted(episodes)
+    assert stored["chunk_fidelity"]["all"]["ratio_0.5s"] == pytest.approx(
+        fidelity["all"]["ratio_0.5s"]
+    )
