@@ -4,8 +4,12 @@ Modules: ``robot`` (the OpenManipulator-X scene), ``observers`` and ``bilateral`
 control), ``gravity`` (the RFOB's model), ``sim`` (stepping and recording), ``hand`` and
 ``teleop`` (a simple operator and the two teleoperation experiments); the wiping task:
 ``whiteboard`` (board, cleaner, ink, pad friction), ``demonstrator`` (the scripted operator),
-``episode`` (trials at 1 kHz), ``metrics`` (strokes and features); ``viz`` (meshcat),
-``plots`` and ``task_plots``, ``widgets``, ``bench`` and ``cli``.
+``episode`` (trials at 1 kHz), ``metrics`` (strokes and features); the data and the policy:
+``storage``, ``collect``, ``dataset``, ``model``, ``train``, ``fidelity`` (what the chunks look
+like, teacher-forced); the closed loop and the evaluation: ``rollout``, ``evaluation``,
+``mismatch``, ``results``, ``reproduce`` and ``pool`` (independent jobs on every core); figures
+and tools: ``viz`` (meshcat), ``plots``, ``task_plots``, ``policy_plots``, ``rollout_plots``,
+``results_plots``, ``widgets``, ``bench``, ``cli``, ``files``, ``settings``.
 """
 
 __version__ = "0.1.0"

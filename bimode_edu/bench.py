@@ -4,7 +4,11 @@
 (moderate speed and force, about 14 s simulated), everything included. ``collect_45_wall_s`` is
 the wall time of one whole ``collect`` of the 45 demonstrations (process pool over the cores,
 files written), measured once. ``train_samples_per_s``, ``infer_ms_batch1`` and
-``infer_ms_batch45`` are the cpu-preset policy's training throughput and one inference pass.
+``infer_ms_batch45`` are the cpu-preset policy's training throughput (one process, one thread)
+and one inference pass; ``train_step_ms_1_thread`` and ``train_step_ms_2_threads`` one training
+step with one and two intra-op threads, and ``pool_train_samples_per_s`` the aggregate training
+throughput of one one-thread job per core in the worker pool (what ``reproduce`` runs).
+``evaluate_one_wall_s`` is one whole evaluation of a checkpoint (45 rollouts, one thread).
 ``rollout_1_wall_s`` is one 6 s closed-loop rollout (what a slider move costs) and
 ``rollout_45_wall_s`` 45 rollouts of the slowest condition side by side.
 
@@ -14,6 +18,7 @@ pose (the free-motion pose of ``teleop``) so raw and controlled physics do compa
 
 from __future__ import annotations
 
+import os
 import platform
 import time
 from collections.abc import Callable
@@ -95,8 +100,16 @@ def run_benchmarks(
             collect(tmp, demos_per_condition=5, seed=0, progress=False)
             return time.perf_counter() - start
 
-    policy = _policy_figures(repeats)
-    rollouts = rollout_figures() if with_rollouts else {}
+    # The pool's figure runs for steps / 200 s (20 s at the default 4000 steps).
+    policy = {**_policy_figures(repeats), **_pool_throughput(max(2.0, steps / 200))}
+    rollouts = {}
+    if with_rollouts:
+        from .model import PolicyConfig
+        from .rollout import TrainedPolicy
+        from .train import ensure_policy
+
+        cpu_policy = TrainedPolicy(ensure_policy(PolicyConfig.named("bimode", "cpu")))
+        rollouts = {**rollout_figures(cpu_policy), **evaluation_figure(cpu_policy)}
     raw_rate = _median_rate(raw, repeats)
     ctrl_rate = _median_rate(controlled, repeats)
     return {
@@ -120,9 +133,8 @@ def run_benchmarks(
     }
 
 
-def _policy_figures(repeats: int) -> dict[str, float]:
-    """cpu-preset policy: training samples per second, and one inference forward pass (ms) for
-    1 and 45 environments (median of ``repeats`` x 20 calls)."""
+def _training_step(steps: int = 5):
+    """(step function, samples per call) of the cpu-preset policy on a random batch of its shape."""
     import torch
 
     from .model import BiModePolicy, PolicyConfig, losses
@@ -141,13 +153,56 @@ def _policy_figures(repeats: int) -> dict[str, float]:
     }
 
     def step() -> float:
-        for _ in range(5):
+        for _ in range(steps):
             optim.zero_grad(set_to_none=True)
             losses(model, batch)["loss"].backward()
             optim.step()
-        return 5 * b
+        return steps * b
 
-    out = {"train_samples_per_s": _median_rate(step, repeats)}
+    return model, step, b
+
+
+def _steps_job(seconds: float, report=None) -> dict[str, float]:
+    """Worker of :func:`_pool_throughput`: cpu-preset training steps for ``seconds``."""
+    _, step, _ = _training_step()
+    step()  # warm-up
+    samples, start = 0.0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        samples += step()
+    return {"samples": samples, "wall_s": time.perf_counter() - start}
+
+
+def _pool_throughput(seconds: float = 20.0) -> dict[str, float]:
+    """Aggregate cpu-preset training samples/s of one job per core in the worker pool, each with
+    the canonical one thread: what ``reproduce``'s train stage runs at."""
+    from .pool import Job, default_workers, run_jobs
+
+    workers = default_workers(os.cpu_count() or 1)
+    jobs = [Job(f"steps {i}", _steps_job, (seconds,)) for i in range(workers)]
+    results = run_jobs(jobs, workers)
+    rate = sum(r["samples"] / r["wall_s"] for r in results.values())
+    return {"pool_train_samples_per_s": rate, "pool_workers": workers}
+
+
+def _policy_figures(repeats: int) -> dict[str, float]:
+    """cpu-preset policy: one training step (ms) with one intra-op thread (the canonical count of
+    every training, :mod:`~bimode_edu.pool`) and with two, the training samples per second of
+    one process with one thread, and one inference forward pass (ms) for 1 and 45 environments
+    (median of ``repeats`` x 20 calls)."""
+    import torch
+
+    from .model import PolicyConfig
+    from .pool import torch_threads
+
+    model, step, b = _training_step()
+    out = {}
+    for threads in (1, 2):
+        with torch_threads(threads):
+            rate = _median_rate(step, repeats)
+        out[f"train_step_ms_{threads}_thread{'s' * (threads > 1)}"] = 1e3 * b / rate
+        if threads == 1:
+            out["train_samples_per_s"] = rate
+    config = PolicyConfig.named("bimode", "cpu")
     model.eval()
     for n in (1, 45):
         state, z = torch.randn(n, 15), torch.randn(n, config.latent_c)
@@ -179,8 +234,22 @@ def rollout_figures(policy=None) -> dict[str, float]:
     one = time.perf_counter() - start
     start = time.perf_counter()
     batch = run_rollouts(policy, [(0.0, 0.5, s) for s in range(45)], fps=0)
-    return {
+    out = {
         "rollout_1_wall_s": one,
         "rollout_45_wall_s": time.perf_counter() - start,
         "rollout_45_simulated_s": float(max(r.time[-1] for r in batch)),
     }
+    return out
+
+
+def evaluation_figure(policy) -> dict[str, float]:
+    """One whole evaluation (9 conditions x 5 rollouts, batched by speed, and the teacher-forced
+    checks) of ``policy`` with one torch thread, as a worker of ``reproduce`` runs it."""
+    from .evaluation import evaluate_policy, find_dataset
+    from .pool import torch_threads
+
+    dataset = find_dataset(policy.checkpoint, policy.path)
+    start = time.perf_counter()
+    with torch_threads():
+        evaluate_policy(policy.path, dataset)
+    return {"evaluate_one_wall_s": time.perf_counter() - start}

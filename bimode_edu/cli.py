@@ -1,4 +1,6 @@
-"""The ``bimode-edu`` command: teleop, wipe, collect, train, rollout and bench."""
+"""The ``bimode-edu`` command: teleop, wipe, collect, train, rollout, evaluate, reproduce and
+bench. Bad input ends in one line and exit code 2; Ctrl-C (or SIGTERM) in one line saying what
+was kept and how to continue, and exit code 130."""
 
 from __future__ import annotations
 
@@ -467,13 +469,46 @@ def _execution_options(parser: argparse.ArgumentParser) -> None:
                         f"{ENSEMBLE_M:g}, ACT's)")  # fmt: skip
 
 
+#: What an interrupted command leaves behind, and how to go on.
+KEPT = {
+    "collect": "finished demonstrations are kept in the output folder",
+    "train": "the last checkpoint (every tenth of the run) is kept in the output folder",
+    "reproduce": "finished trainings, evaluations and the last checkpoint of each running "
+    "training are kept in the cache",
+}
+
+
+def _interrupted(args: argparse.Namespace, argv: list[str]) -> str:
+    """The one line an interrupted command prints: what was kept, and the command that goes on."""
+    kept = KEPT.get(args.command)
+    if kept is None:
+        return f"bimode-edu {args.command}: interrupted; nothing of it was kept"
+    again = ["bimode-edu", *argv]
+    if args.command == "train" and "--resume" not in argv:
+        again.append("--resume")
+    return f"bimode-edu {args.command}: interrupted; {kept}; continue with: {' '.join(again)}"
+
+
+def _terminate(signum, frame) -> None:
+    raise KeyboardInterrupt  # SIGTERM ends a command as Ctrl-C does
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.func(args)
     except ValueError as err:  # bad input: one clear line, no traceback
         print(f"bimode-edu {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: one line, no traceback
+        print(f"\n{_interrupted(args, argv)}", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -102,14 +102,18 @@ def _jsonable(obj: Any) -> Any:
 
 
 def provenance() -> dict[str, str | None]:
-    """Package version and, where the code runs from a git checkout, its commit."""
+    """Package version and the git commit of the code: of the checkout the package runs from
+    (an editable install), or else of the current folder's checkout (``pip install .`` run
+    there copies the package out of it)."""
     commit = None
-    try:
-        here = Path(__file__).resolve().parent
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
-        )
-        commit = out.stdout.strip() or None if out.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError):
-        pass
+    for where in (Path(__file__).resolve().parent, Path.cwd()):
+        try:
+            out = subprocess.run(
+                ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=5
+            )
+        except (OSError, subprocess.SubprocessError):
+            continue
+        if out.returncode == 0 and out.stdout.strip():
+            commit = out.stdout.strip()
+            break
     return {"bimode_edu": __version__, "git_commit": commit}

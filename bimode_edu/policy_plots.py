@@ -83,7 +83,7 @@ def plot_chunks(policy, demos, episodes, every_s: float = 0.4, window_s: float |
         ax.set_title(f"{name}, force {ep.y_phys:g} (episode {i})", fontsize=9)
         ax.set_xlabel("time (s)")
     axes[0, 0].set_ylabel("Joint1 (rad)")
-    axes[0, 0].legend(fontsize=7, loc="lower left")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
     fig.suptitle(
         f"Teacher-forced chunks ({k} steps = {k / POLICY_RATE_HZ:g} s) against the recorded "
         "future (dots: the state each chunk starts from)",

@@ -19,6 +19,7 @@ rate keep moving during long jobs.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -85,6 +86,10 @@ def run_jobs(jobs: Sequence[Job], workers: int, bar=None) -> dict[str, Any]:
     progress = {j.key: j.done for j in jobs}
     running: set[str] = set()
     state = _BarState(bar, jobs, progress, running)
+    if bar is not None and not getattr(bar, "disable", False):
+        for job in jobs:
+            if 0 < job.done < job.size:  # a stopped training: say where it picks up
+                bar.write(f"{bar.desc}: resuming {job.key} from {job.done} / {job.size}")
     if workers == 1 or len(jobs) <= 1:
         results = {}
         with torch_threads():
@@ -106,57 +111,83 @@ def run_jobs(jobs: Sequence[Job], workers: int, bar=None) -> dict[str, Any]:
 
 def _run_in_pool(jobs, workers, state, progress, running) -> dict[str, Any]:
     context = get_context("spawn")
-    with context.Manager() as manager:
-        queue = manager.Queue()
-        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context,
-                                 initializer=_init_worker) as pool:  # fmt: skip
-            futures: dict[Future, str] = {
-                pool.submit(_call, job.fn, job.args, job.key, queue): job.key for job in jobs
-            }
-            results = {}
-            pending = set(futures)
-            try:
-                while pending:
-                    finished, pending = wait(pending, timeout=REFRESH_S,
-                                             return_when=FIRST_COMPLETED)  # fmt: skip
-                    _drain(queue, progress, running)
-                    for future in finished:
-                        key = futures[future]
-                        results[key] = future.result()  # re-raises a worker's error here
-                        progress[key] = next(j.size for j in jobs if j.key == key)
-                        running.discard(key)
-                    state.show()
-            except BaseException:
-                for future in pending:
-                    future.cancel()
-                raise
+    # Progress from the workers, through a pipe each worker receives when it starts. (A pipe, not
+    # a multiprocessing.Queue: its semaphores would outlive workers stopped by Ctrl-C. Messages
+    # are a few dozen bytes, so each send is one atomic write even with several writers.)
+    reader, writer = context.Pipe(duplex=False)
+    pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context,
+                               initializer=_init_worker, initargs=(writer,))  # fmt: skip
+    futures: dict[Future, str] = {pool.submit(_call, job.fn, job.args, job.key): job.key
+                                  for job in jobs}  # fmt: skip
+    results = {}
+    pending = set(futures)
+    try:
+        while pending:
+            finished, pending = wait(pending, timeout=REFRESH_S, return_when=FIRST_COMPLETED)
+            _drain(reader, progress, running)
+            for future in finished:
+                key = futures[future]
+                results[key] = future.result()  # re-raises a worker's error here
+                progress[key] = next(j.size for j in jobs if j.key == key)
+                running.discard(key)
+            state.show()
+    except BaseException:
+        # Ctrl-C, SIGTERM or a job's error: stop every worker now rather than wait for the jobs
+        # they are running (a training's last checkpoint is complete on disk, written atomically).
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    finally:
+        reader.close()
+        writer.close()
+    pool.shutdown(wait=True)
     return results
 
 
-def _drain(queue, progress: dict, running: set) -> None:
-    import queue as queue_module
-
-    while True:
-        try:
-            key, done = queue.get_nowait()
-        except queue_module.Empty:
-            return
+def _drain(reader, progress: dict, running: set) -> None:
+    while reader.poll():
+        key, done = reader.recv()
         progress[key] = done
         running.add(key)
 
 
-def _init_worker() -> None:
+_PROGRESS = None  # a worker's end of the progress pipe
+
+
+def _init_worker(progress) -> None:
+    """A worker: the canonical thread count; Ctrl-C is the parent's to handle (it stops the
+    workers); and on Linux the worker dies with its parent, even a parent killed with -9."""
+    import signal
+
     import torch
 
+    global _PROGRESS
+    _PROGRESS = progress
     torch.set_num_threads(THREADS)
+    # tqdm guards its bars with a multiprocessing lock, a semaphore that a worker stopped by the
+    # parent would leak; a worker's bars are off anyway, so a thread lock does.
+    import threading
+
+    from tqdm.std import tqdm
+
+    tqdm.set_lock(threading.RLock())
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
 
 
-def _call(fn, args, key, queue):
-    """In a worker: run one job, relaying its progress through ``queue``."""
-    queue.put((key, 0))
+def _call(fn, args, key):
+    """In a worker: run one job, relaying its progress to the parent."""
+    _PROGRESS.send((key, 0))
 
     def report(done: int) -> None:
-        queue.put((key, int(done)))
+        _PROGRESS.send((key, int(done)))
 
     return fn(*args, report=report)
 

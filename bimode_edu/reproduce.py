@@ -317,6 +317,10 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         wall = load_checkpoint(checkpoints[run])["wall_s"]
         stages.item("train", wall, run in cached_runs)
     stages.finish("train", bar)
+    trained = sum(steps - j.done for j in jobs)  # steps computed by this run
+    if trained:  # the stage's aggregate throughput, everything included
+        batch = PRESETS[preset]["batch_size"]
+        stages.record["train"]["samples_per_s"] = trained * batch / stages.record["train"]["wall_s"]
 
     evaluations: dict[str, list[dict]] = {name: [] for name in LABELS}
     jobs = [

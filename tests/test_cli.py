@@ -21,6 +21,9 @@ BENCH_KEYS = {
     "train_samples_per_s",
     "infer_ms_batch1",
     "infer_ms_batch45",
+    "train_step_ms_1_thread",
+    "train_step_ms_2_threads",
+    "pool_train_samples_per_s",
 }
 
 
@@ -40,6 +43,24 @@ def test_bench_rollout_figures(quick_run):
     result = rollout_figures(quick_run[1])
     assert {"rollout_1_wall_s", "rollout_45_wall_s"} <= set(result)
     assert all(v > 0 for v in result.values())
+
+
+def test_ctrl_c_ends_in_one_line_naming_the_command_that_continues(monkeypatch, capsys):
+    from bimode_edu import cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_train", interrupted)
+    argv = ["train", "--config", "bimode", "--preset", "quick", "--out", "somewhere"]
+    assert main(argv) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "interrupted; the last checkpoint" in err[0]
+    assert err[0].endswith("continue with: bimode-edu " + " ".join(argv) + " --resume")
+    monkeypatch.setattr(cli, "_wipe", interrupted)
+    assert main(["wipe", "--out", "somewhere"]) == 130
+    assert "nothing of it was kept" in capsys.readouterr().err
 
 
 def test_bench_rejects_bad_sizes(capsys):

@@ -14,8 +14,13 @@ from bimode_edu.train import load_checkpoint, train
 class Bar:
     """Stands in for a tqdm bar: remembers every count and postfix it was shown."""
 
+    desc = "stage"
+
     def __init__(self) -> None:
-        self.n, self.counts, self.postfixes = 0, [], []
+        self.n, self.counts, self.postfixes, self.lines = 0, [], [], []
+
+    def write(self, line: str) -> None:
+        self.lines.append(line)
 
     def set_postfix_str(self, text: str, refresh: bool = True) -> None:
         self.postfixes.append(text)

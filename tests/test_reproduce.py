@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -108,3 +109,46 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
     stages = load_results(folder)["provenance"]["stages"]
     for name in ("train", "evaluate", "unseen", "showcase"):
         assert stages[name]["from_cache"] == stages[name]["items"], name
+
+
+def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
+    """SIGTERM during the train stage of a quick reproduction from an empty cache: one line, exit
+    code 130, no traceback and no worker left behind; the same command then finishes the job."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
+    command = [sys.executable, "-m", "bimode_edu.cli", "reproduce", "--preset", "quick",
+               "--out", str(tmp_path / "results")]  # fmt: skip
+    proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
+    policies = tmp_path / "cache" / "policies"
+    deadline = time.monotonic() + 120
+    while not (policies.is_dir() and any(policies.iterdir())):  # a training has started
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    last = err.strip().splitlines()[-1]
+    assert "interrupted" in last and "continue with: bimode-edu reproduce --preset quick" in last
+    time.sleep(1)
+    assert _processes_with(str(tmp_path / "cache")) == []  # no worker outlived its parent
+    assert subprocess.run(command, env=env, capture_output=True).returncode == 0
+    assert (tmp_path / "results" / "quick" / "table.json").is_file()
+
+
+def _processes_with(text: str) -> list[int]:
+    """Processes whose environment holds ``text`` (Linux /proc; empty elsewhere)."""
+    from pathlib import Path
+
+    found = []
+    for environ in Path("/proc").glob("[0-9]*/environ"):
+        try:
+            if text.encode() in environ.read_bytes():
+                found.append(int(environ.parent.name))
+        except OSError:
+            continue
+    return found

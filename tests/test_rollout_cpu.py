@@ -37,3 +37,13 @@ def test_directives_move_the_features_monotonically(grid):
     p = [grid["levels"]["physical"][v]["mean"] for v in LEVELS]
     assert t[0] > t[1] > t[2], t
     assert p[0] < p[1] < p[2], p
+
+
+def test_the_speed_directive_sets_the_pace(grid):
+    """Stroke durations within 15 % of the operator's nominal 6 / 4 / 2 s per level (flat chunks
+    once gave 3.2 / 2.5 / 2.0 s)."""
+    from bimode_edu.demonstrator import stroke_duration
+
+    for v in LEVELS:
+        duration = grid["levels"]["temporal"][v]["mean"]
+        assert abs(duration - stroke_duration(v)) <= 0.15 * stroke_duration(v), (v, duration)
