@@ -314,7 +314,9 @@ def evaluate_policy(
     start = time.perf_counter()
     rows = rollout_rows(policy, trials, settings, progress)
     state = policy.checkpoint
-    teacher_forced = teacher_forced_report(
+    # train() already ran the teacher-forced checks on these weights and episodes of this (checked)
+    # dataset; recompute only for a checkpoint written before it did.
+    teacher_forced = state.get("teacher_forced") or teacher_forced_report(
         policy, demos, state["val_episodes"], state["train_episodes"]
     )
     return {
