@@ -21,7 +21,7 @@ def _teleop(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
 
     from .bilateral import BilateralConfig
-    from .files import provenance, save_figure, write_json
+    from .files import check_output_dir, provenance, save_figure, write_json
     from .plots import plot_force_balance, plot_tracking
     from .robot import load_model
     from .settings import quick_mode
@@ -29,9 +29,8 @@ def _teleop(args: argparse.Namespace) -> int:
     from .viz import recording_scene
 
     check_push(args.push)
-
+    out = check_output_dir(args.out)
     quick = args.quick or quick_mode()
-    out = Path(args.out)
     start = time.perf_counter()
     free = free_motion(duration=2.0 if quick else 4.0, progress=not args.no_progress)
     contact = press(duration=2.5 if quick else 3.0, push=args.push, progress=not args.no_progress)
@@ -58,6 +57,9 @@ def _teleop(args: argparse.Namespace) -> int:
             "free_motion": {"window_s": free.window, **free.metrics},
             "press": {"window_s": contact.window, "push_n": args.push, **contact.metrics},
             "controller_config": config,
+            "warnings": [
+                f"{run.name}: {line}" for run in (free, contact) for line in run.recording.warnings
+            ],
             "quick": quick,
             "wall_s": time.perf_counter() - start,
             **provenance(),
@@ -76,16 +78,14 @@ def _wipe(args: argparse.Namespace) -> int:
 
     from .demonstrator import check_directive
     from .episode import run_episode
-    from .files import provenance, save_figure, write_json
+    from .files import check_output_dir, provenance, save_figure, write_json
     from .metrics import detect_strokes, physical_feature, temporal_feature
     from .task_plots import plot_episode
     from .viz import episode_scene
 
     y_temp = check_directive("y_temp", args.speed)
     y_phys = check_directive("y_phys", args.force)
-    if args.seed < 0:
-        raise ValueError(f"seed = {args.seed}: expected a non-negative integer")
-    out = Path(args.out)
+    out = check_output_dir(args.out)
     start = time.perf_counter()
     ep = run_episode(y_temp, y_phys, args.seed, progress=not args.no_progress)
     wall = time.perf_counter() - start
@@ -102,6 +102,7 @@ def _wipe(args: argparse.Namespace) -> int:
         "contact_fraction_per_stroke": ep.stroke_contact(strokes.boundaries).tolist(),
         "wiped_fraction": ep.wiped_fraction,
         "saturation_fraction": ep.saturation_fraction(),
+        "warnings": ep.warnings,
         "simulated_s": float(ep.time[-1]),
         "wall_s": wall,
         **provenance(),
@@ -127,8 +128,9 @@ def _collect(args: argparse.Namespace) -> int:
     from .collect import collect
     from .settings import quick_mode
 
-    n = 1 if (args.quick or quick_mode()) and args.demos_per_condition is None else (
-        args.demos_per_condition or 5)  # fmt: skip
+    n = args.demos_per_condition
+    if n is None:
+        n = 1 if args.quick or quick_mode() else 5
     start = time.perf_counter()
     manifest = collect(args.out, demos_per_condition=n, seed=args.seed, jobs=args.jobs,
                        progress=not args.no_progress)  # fmt: skip
@@ -146,18 +148,27 @@ def _collect(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from .collect import ensure_dataset
+    from .files import check_output_dir
     from .model import PolicyConfig
-    from .train import train
+    from .train import resolve_device, train
 
-    config = PolicyConfig.named(args.config, args.preset)
-    if args.steps is not None:
-        config = PolicyConfig.named(args.config, args.preset, steps=args.steps)
+    overrides = {} if args.steps is None else {"steps": args.steps}
+    config = PolicyConfig.named(args.config, args.preset, **overrides)
+    device = resolve_device(args.device)
+    out = check_output_dir(args.out or f"out/train/{args.config}-{args.preset}-s{args.seed}")
+    resume = args.resume
+    if (out / "checkpoint.pt").exists() and not resume:
+        raise ValueError(f"{out / 'checkpoint.pt'} exists: pass --resume to continue that run, "
+                         "or choose another --out")  # fmt: skip
+    if resume and not (out / "checkpoint.pt").exists():
+        print(f"bimode-edu train: --resume: {out} holds no checkpoint.pt, so nothing to resume; "
+              "training from step 0", file=sys.stderr)  # fmt: skip
+        resume = False
     dataset = args.dataset or ensure_dataset(1 if args.preset == "quick" else 5,
                                              progress=not args.no_progress)  # fmt: skip
-    out = Path(args.out or f"out/train/{args.config}-{args.preset}-s{args.seed}")
     start = time.perf_counter()
-    path = train(config, dataset, out, seed=args.seed, resume=args.resume,
-                 progress=not args.no_progress, device=args.device)  # fmt: skip
+    path = train(config, dataset, out, seed=args.seed, resume=resume,
+                 progress=not args.no_progress, device=device)  # fmt: skip
     summary = json.loads((out / "losses.json").read_text())
     last = summary["log"][-1]
     val = f", validation loss {last['val_loss']:.3f}" if "val_loss" in last else ""
@@ -201,25 +212,21 @@ def _rollout(args: argparse.Namespace) -> int:
     from .dataset import load_dataset
     from .demonstrator import check_directive
     from .evaluation import axis_metrics, dataset_reference
-    from .files import provenance, save_figure, write_json
+    from .files import check_output_dir, provenance, save_figure, write_json
     from .model import PolicyConfig
     from .rollout import TrainedPolicy, rollout_grid, run_rollout, summarise_rollouts
     from .rollout_plots import nearest_demonstrations, plot_adherence, plot_rollout
     from .train import ensure_policy
     from .viz import episode_scene
 
-    if args.seed < 0:
-        raise ValueError(f"seed = {args.seed}: expected a non-negative integer")
-    if args.seeds < 1:
-        raise ValueError(f"seeds = {args.seeds}: expected at least 1")
-    if args.first_seed < 0:
-        raise ValueError(f"first-seed = {args.first_seed}: expected a non-negative integer")
     y_temp = check_directive("y_temp", args.speed)
     y_phys = check_directive("y_phys", args.force)
-    path = args.checkpoint or ensure_policy(PolicyConfig.named("bimode", "cpu"),
-                                            progress=not args.no_progress)  # fmt: skip
+    out = check_output_dir(args.out)
+    if args.checkpoint is not None:  # one that does not load is refused before any work
+        path = _existing(args.checkpoint, "--checkpoint")
+    else:
+        path = ensure_policy(PolicyConfig.named("bimode", "cpu"), progress=not args.no_progress)
     policy = TrainedPolicy(path)
-    out = Path(args.out)
     options = {"execution": args.execution, "ensemble_m": args.ensemble_m}
     if args.time_limit is not None:
         options["time_limit"] = args.time_limit
@@ -282,7 +289,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
 
     from .evaluation import EvaluationSettings, evaluate_policy, find_dataset
-    from .files import provenance, save_figure, write_json
+    from .files import check_output_dir, provenance, save_figure, write_json
     from .results_plots import plot_adherence_grid
     from .train import load_checkpoint
 
@@ -292,10 +299,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         ensemble_m=args.ensemble_m,
         time_limit=args.time_limit,
     )
-    state = load_checkpoint(args.checkpoint)
+    out = check_output_dir(args.out)
+    state = load_checkpoint(_existing(args.checkpoint, "--checkpoint"))
     dataset = args.dataset or find_dataset(state, args.checkpoint)
     result = evaluate_policy(args.checkpoint, dataset, settings, progress=not args.no_progress)
-    out = Path(args.out)
     fig = plot_adherence_grid({state["config"]["name"]: [result]}, result["reference"])
     save_figure(fig, out / "adherence.png")
     plt.close(fig)
@@ -315,8 +322,12 @@ def _reproduce(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
+    from .files import check_output_dir
     from .reproduce import reproduce
+    from .train import resolve_device
 
+    resolve_device(args.device)
+    check_output_dir(args.out)
     record = reproduce(args.preset, args.seeds, args.out, progress=not args.no_progress,
                        command="bimode-edu " + " ".join(sys.argv[1:]),
                        device=args.device, jobs=args.jobs)  # fmt: skip
@@ -342,8 +353,53 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line (the message and where to read more), exit code 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _count(minimum: int):
+    """An argparse type: an integer >= ``minimum`` (0 or -3 is refused, never read as "default")."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not an integer; expected an integer >= {minimum}"
+            ) from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value}: expected an integer >= {minimum}")
+        return value
+
+    return parse
+
+
+def _seconds(text: str) -> float:
+    """An argparse type: a positive, finite number of seconds."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text}: expected a positive number of seconds")
+    return value
+
+
+def _existing(path: str, what: str) -> Path:
+    """``path`` if it is a file; otherwise a one-line refusal naming the option."""
+    if not Path(path).is_file():
+        state = "is a folder" if Path(path).is_dir() else "does not exist"
+        raise ValueError(f"{what} {path}: {state}; expected a checkpoint file (checkpoint.pt)")
+    return Path(path)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="bimode-edu", description="Bi-MoDe rebuilt in simulation (teaching package)."
     )
     parser.add_argument("--version", action="version", version=f"bimode-edu {__version__}")
@@ -359,7 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
     wipe = sub.add_parser("wipe", help="one wiping demonstration: plot, meshcat HTML and features")
     wipe.add_argument("--speed", type=float, default=0.5, help="y_temp in [0, 1] (1 = fast)")
     wipe.add_argument("--force", type=float, default=0.5, help="y_phys in [0, 1] (1 = strong)")
-    wipe.add_argument("--seed", type=int, default=0, help="the operator's variability (default 0)")
+    wipe.add_argument("--seed", type=_count(0), default=0,
+                      help="the operator's variability (default 0)")  # fmt: skip
     wipe.add_argument("--out", default="out/wipe", help="output folder (default out/wipe)")
     wipe.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     wipe.set_defaults(func=_wipe)
@@ -367,10 +424,11 @@ def build_parser() -> argparse.ArgumentParser:
         "collect", help="the 45 demonstrations (HDF5 per episode), manifest and reference lines"
     )
     coll.add_argument("--out", default="out/demos", help="dataset folder (default out/demos)")
-    coll.add_argument("--demos-per-condition", type=int, default=None,
+    coll.add_argument("--demos-per-condition", type=_count(1), default=None,
                       help="trials per condition (default 5; 1 with --quick)")  # fmt: skip
-    coll.add_argument("--seed", type=int, default=0, help="collection seed (default 0)")
-    coll.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
+    coll.add_argument("--seed", type=_count(0), default=0, help="collection seed (default 0)")
+    coll.add_argument("--jobs", type=_count(1), default=None,
+                      help="worker processes (default: cores)")  # fmt: skip
     coll.add_argument("--quick", action="store_true", help="one trial per condition")
     coll.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     coll.set_defaults(func=_collect)
@@ -378,13 +436,14 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--config", default="bimode",
                     help="baseline, no-zu, decoder-conditioned or bimode (default)")  # fmt: skip
     tr.add_argument("--preset", default="cpu", help="quick, cpu (default) or paper")
-    tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    tr.add_argument("--steps", type=int, default=None, help="override the preset's steps")
+    tr.add_argument("--seed", type=_count(0), default=0, help="training seed (default 0)")
+    tr.add_argument("--steps", type=_count(1), default=None, help="override the preset's steps")
     tr.add_argument("--dataset", default=None, help="dataset folder (default: the cached one)")
     tr.add_argument(
         "--out", default=None, help="run folder (default out/train/CONFIG-PRESET-sSEED)"
     )
-    tr.add_argument("--resume", action="store_true", help="continue a stopped run in --out")
+    tr.add_argument("--resume", action="store_true", help="continue a stopped run in --out (with "
+                    "no checkpoint there: a notice, and training starts from step 0)")  # fmt: skip
     tr.add_argument("--device", default="cpu", help="torch device to train on: cpu (default), "
                     "cuda, cuda:1, mps")  # fmt: skip
     tr.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -394,15 +453,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a finished run (default: the cached cpu-preset Bi-MoDe)")  # fmt: skip
     ro.add_argument("--speed", type=float, default=0.5, help="y_temp in [0, 1] (1 = fast)")
     ro.add_argument("--force", type=float, default=0.5, help="y_phys in [0, 1] (1 = strong)")
-    ro.add_argument("--seed", type=int, default=0, help="start-pose draw (default 0)")
+    ro.add_argument("--seed", type=_count(0), default=0, help="start-pose draw (default 0)")
     ro.add_argument("--grid", action="store_true",
                     help="9 conditions x --seeds rollouts: TSR, features per level")  # fmt: skip
-    ro.add_argument("--seeds", type=int, default=5, help="rollouts per condition with --grid")
-    ro.add_argument("--first-seed", type=int, default=0, help="with --grid: start-pose draws "
+    ro.add_argument("--seeds", type=_count(1), default=5, help="rollouts per condition with --grid")
+    ro.add_argument("--first-seed", type=_count(0), default=0, help="with --grid: start-pose draws "
                     "FIRST .. FIRST + SEEDS - 1 (default 0, the evaluation's; choose execution "
                     "options on others, e.g. 100)")  # fmt: skip
     _execution_options(ro)
-    ro.add_argument("--time-limit", type=float, default=None,
+    ro.add_argument("--time-limit", type=_seconds, default=None,
                     help="s (default 1.5 x the longest demonstration)")  # fmt: skip
     ro.add_argument(
         "--dataset", default=None, help="demonstrations to compare with (default: cached)"
@@ -421,10 +480,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="its demonstrations (default: found in the cache by its dataset key)",
     )
-    ev.add_argument("--seeds", type=int, default=5, help="rollouts per condition (default 5)")
+    ev.add_argument("--seeds", type=_count(1), default=5, help="rollouts per condition (default 5)")
     _execution_options(ev)
     ev.add_argument(
-        "--time-limit", type=float, default=None, help="s (default 1.5 x the longest demonstration)"
+        "--time-limit", type=_seconds, default=None,
+        help="s (default 1.5 x the longest demonstration)",
     )
     ev.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
     ev.add_argument("--no-progress", action="store_true", help="hide progress bars")
@@ -440,18 +500,20 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("quick", "cpu", "paper"),
         help="model size: quick (CI), cpu (default, minutes per run) or paper (GPU)",
     )
-    rep.add_argument("--seeds", type=int, default=1, help="training seeds per configuration")
+    rep.add_argument("--seeds", type=_count(1), default=1, help="training seeds per configuration")
     rep.add_argument("--out", default="results", help="results root (default results/)")
     rep.add_argument("--device", default="cpu", help="torch device of the trainings: cpu "
                      "(default) or cuda; rollouts and evaluation run on the CPU")  # fmt: skip
-    rep.add_argument("--jobs", type=int, default=None, help="worker processes for the "
+    rep.add_argument("--jobs", type=_count(1), default=None, help="worker processes for the "
                      "independent trainings and evaluations (default: one per core)")  # fmt: skip
     rep.add_argument("--no-progress", action="store_true", help="hide progress bars")
     rep.set_defaults(func=_reproduce)
     bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
-    bench.add_argument("--steps", type=int, default=4000, help="ticks per timed run (default 4000)")
-    bench.add_argument("--repeats", type=int, default=5, help="timed runs per figure (median)")
+    bench.add_argument("--steps", type=_count(1), default=4000,
+                       help="ticks per timed run (default 4000)")  # fmt: skip
+    bench.add_argument("--repeats", type=_count(1), default=5,
+                       help="timed runs per figure (median)")  # fmt: skip
     bench.add_argument("--no-rollouts", action="store_true",
                        help="skip the closed-loop figures (they need the cpu-preset policy, "
                        "trained first if it is not cached)")  # fmt: skip
@@ -489,6 +551,14 @@ def _interrupted(args: argparse.Namespace, argv: list[str]) -> str:
     return f"bimode-edu {args.command}: interrupted; {kept}; continue with: {' '.join(again)}"
 
 
+def _message(err: Exception) -> str:
+    """One line for an expected failure: a file system error names its path and reason."""
+    if isinstance(err, OSError) and err.filename is not None:
+        where = f"{err.filename}" + (f" -> {err.filename2}" if err.filename2 else "")
+        return f"{where}: {err.strerror or err}"
+    return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
 def _terminate(signum, frame) -> None:
     raise KeyboardInterrupt  # SIGTERM ends a command as Ctrl-C does
 
@@ -497,12 +567,15 @@ def main(argv: list[str] | None = None) -> int:
     import signal
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as done:  # --help, --version, or a bad argument (already said in one line)
+        return int(done.code or 0)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.func(args)
-    except ValueError as err:  # bad input: one clear line, no traceback
-        print(f"bimode-edu {args.command}: error: {err}", file=sys.stderr)
+    except (ValueError, OSError) as err:  # bad input, a refused file or folder: one line
+        print(f"bimode-edu {args.command}: error: {_message(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: one line, no traceback
         print(f"\n{_interrupted(args, argv)}", file=sys.stderr)

@@ -30,10 +30,14 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from .files import provenance, sha256_file, write_json
+from .files import check_output_dir, provenance, sha256_file, write_json
+from .pool import die_with_parent
 
 MANIFEST_FORMAT = "bimode-edu-dataset/1"
 LEVELS = (0.0, 0.5, 1.0)
+#: Bytes an episode file takes per 1 kHz sample (gzip'd float64; 121-125 measured on the
+#: cached datasets), rounded up: the free-space check before a collection starts.
+BYTES_PER_SAMPLE = 130
 
 
 def config_hash() -> str:
@@ -99,6 +103,15 @@ class CollectPlan:
                             "repetition": r})  # fmt: skip
         return out
 
+    def bytes_needed(self, trials: list[dict] | None = None) -> int:
+        """About how many bytes the episode files of ``trials`` (default all) take on disk."""
+        from .demonstrator import plan_trial
+        from .storage import RATE_HZ
+
+        trials = self.trials() if trials is None else trials
+        seconds = sum(plan_trial(t["y_temp"], t["y_phys"], t["seed"]).duration for t in trials)
+        return int(seconds * RATE_HZ * BYTES_PER_SAMPLE)
+
     def key(self) -> str:
         """The dataset's identity: configuration hash plus this plan (names the cache folder)."""
         text = json.dumps(
@@ -162,22 +175,25 @@ def collect(
     runs in this process. Raises ``ValueError`` if ``out`` holds a different dataset.
     """
     plan = CollectPlan(demos_per_condition, seed)
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ValueError(f"jobs = {jobs!r}: expected a positive number of worker processes")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     key, chash, trials = plan.key(), config_hash(), plan.trials()
     plan_path = out / "plan.json"
-    if plan_path.exists():
-        old = json.loads(plan_path.read_text())
-        if old.get("dataset_key") != key:
-            raise ValueError(
-                f"{out} holds another dataset (key {old.get('dataset_key')}, this one {key}): "
-                "choose another --out or empty that folder"
-            )
-    else:
-        write_json(plan_path, {"dataset_key": key, "config_hash": chash, "trials": trials,
-                               **asdict(plan)})  # fmt: skip
+    old = _read_plan(plan_path) if plan_path.exists() else None
+    if old is not None and old.get("dataset_key") != key:
+        raise ValueError(
+            f"{out} holds another dataset (key {old.get('dataset_key')}, this one {key}): "
+            "choose another --out or empty that folder"
+        )
     for stale in out.glob(".episode_*.tmp"):  # left by a killed worker mid-write
         stale.unlink(missing_ok=True)
+    todo = [t for t in trials if not (out / t["file"]).is_file()]
+    check_output_dir(out, need_bytes=plan.bytes_needed(todo) + (1 << 20))
+    out.mkdir(parents=True, exist_ok=True)
+    if old is None:
+        write_json(plan_path, {"dataset_key": key, "config_hash": chash, "trials": trials,
+                               **asdict(plan)})  # fmt: skip
     start = time.perf_counter()
     done = {}
     for t in trials:
@@ -198,13 +214,18 @@ def collect(
                         done[entry["file"]] = entry
                     bar.update(len(batch))
             else:
-                with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+                pool = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
+                                           initializer=die_with_parent,
+                                           initargs=(os.getpid(),))  # fmt: skip
+                try:
                     futures = [pool.submit(_run_batch, b, str(out), chash) for b in batches]
                     for future in as_completed(futures):
-                        entries = future.result()
+                        entries = future.result()  # a worker's error (a full disk) is raised here
                         for entry in entries:
                             done[entry["file"]] = entry
                         bar.update(len(entries))
+                finally:  # on an error, the batches not started are dropped
+                    pool.shutdown(wait=True, cancel_futures=True)
     finally:
         bar.close()
     entries = [done[t["file"]] for t in trials]
@@ -223,6 +244,18 @@ def collect(
     }
     write_reference(out, entries)
     return write_json(out / "manifest.json", manifest)
+
+
+def _read_plan(path: Path) -> dict:
+    """A collection folder's ``plan.json``; an unreadable one is refused, naming the file."""
+    try:
+        plan = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: not a readable plan ({err}); it is cut off or damaged: "
+                         "delete it to collect into this folder afresh") from err  # fmt: skip
+    if not isinstance(plan, dict):
+        raise ValueError(f"{path}: not a collection plan (a JSON object is expected)")
+    return plan
 
 
 def write_reference(out: Path, entries: list[dict]) -> Path:

@@ -16,8 +16,8 @@ import numpy as np
 
 from .bilateral import BilateralConfig
 from .demonstrator import ScriptedOperator, TrialPlan, plan_trial
-from .robot import TORQUE_LIMIT, joint_limits
-from .sim import BilateralSim
+from .robot import joint_limits
+from .sim import BilateralSim, saturation_fraction, saturation_warnings
 from .whiteboard import CONTACT_THRESHOLD, INK_EVERY, SCENE, BoardContact, initial_pose
 
 
@@ -98,7 +98,12 @@ class Episode:
 
     def saturation_fraction(self) -> float:
         """Share of ticks on which any joint's command sat at the torque limit."""
-        return float(np.mean(np.any(np.abs(self.tau_ref) >= TORQUE_LIMIT - 1e-9, axis=(1, 2))))
+        return float(saturation_fraction(self.tau_ref, self.config.torque_limit))
+
+    @property
+    def warnings(self) -> list[str]:
+        """What in this trial should not be trusted (a command saturated on most ticks)."""
+        return saturation_warnings(self.tau_ref, self.config)
 
 
 def run_episodes(

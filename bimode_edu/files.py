@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
+import shutil
 import subprocess
 import tempfile
 from collections.abc import Iterator
@@ -54,10 +56,77 @@ def file_lock(path: str | os.PathLike) -> Iterator[None]:
 
 
 def atomic_write(path: str | os.PathLike, data: str | bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    A failed write (a full disk, a read-only folder) raises ``OSError`` naming ``path``, and
+    leaves neither a temporary file nor a changed ``path`` behind."""
+    try:
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
+    except DiskFullError:
+        raise
+    except OSError as err:
+        if err.errno == errno.ENOSPC:
+            raise DiskFullError.writing(path, len(data)) from err
+        if err.errno is None:
+            raise
+        raise OSError(err.errno, err.strerror, str(path)) from err
     return Path(path)
+
+
+class DiskFullError(OSError):
+    """The disk filled up while writing a file (``filename``); nothing of it was left behind."""
+
+    @classmethod
+    def writing(cls, path: str | os.PathLike, size: int) -> DiskFullError:
+        free = _free_bytes(Path(path).parent)
+        where = f" ({free / 1e6:.1f} MB free there)" if free is not None else ""
+        return cls(errno.ENOSPC, f"the disk is full: {size / 1e6:.1f} MB could not be written"
+                   f"{where}; nothing of the file was kept", str(path))  # fmt: skip
+
+
+class OutputLocationError(ValueError):
+    """An output folder that cannot be used: not a folder, not writable, or too little space."""
+
+
+def _free_bytes(path: Path) -> int | None:
+    try:
+        return shutil.disk_usage(path).free
+    except OSError:
+        return None
+
+
+def check_output_dir(path: str | os.PathLike, what: str = "--out", need_bytes: int = 0) -> Path:
+    """Check, before any work, that ``path`` is (or can become) a writable folder with about
+    ``need_bytes`` free; raise :class:`OutputLocationError` naming ``what`` and ``path`` otherwise.
+
+    Nothing is created: a missing folder is checked through its nearest existing parent, by
+    creating and removing a probe file there (the only test that read-only mounts, permissions
+    and ACLs all answer truthfully)."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputLocationError(f"{what} {path}: exists and is not a folder; expected a folder "
+                                  "(existing or to be created)")  # fmt: skip
+    base = path
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise OutputLocationError(f"{what} {path}: {base} is a file, so the folder cannot be "
+                                  "created")  # fmt: skip
+    try:
+        fd, probe = tempfile.mkstemp(dir=base, prefix=".bimode-edu-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        reason = err.strerror or str(err)
+        verb = "written" if base == path else f"created (in {base})"
+        raise OutputLocationError(f"{what} {path}: cannot be {verb}: {reason}") from err
+    free = _free_bytes(base)
+    if need_bytes and free is not None and free < need_bytes:
+        raise OutputLocationError(
+            f"{what} {path}: {free / 1e6:.1f} MB free, about {need_bytes / 1e6:.1f} MB needed"
+        )
+    return path
 
 
 def sha256_file(path: str | os.PathLike) -> str:

@@ -116,7 +116,8 @@ def _run_in_pool(jobs, workers, state, progress, running) -> dict[str, Any]:
     # are a few dozen bytes, so each send is one atomic write even with several writers.)
     reader, writer = context.Pipe(duplex=False)
     pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context,
-                               initializer=_init_worker, initargs=(writer,))  # fmt: skip
+                               initializer=_init_worker,
+                               initargs=(writer, os.getpid()))  # fmt: skip
     futures: dict[Future, str] = {pool.submit(_call, job.fn, job.args, job.key): job.key
                                   for job in jobs}  # fmt: skip
     results = {}
@@ -155,7 +156,7 @@ def _drain(reader, progress: dict, running: set) -> None:
 _PROGRESS = None  # a worker's end of the progress pipe
 
 
-def _init_worker(progress) -> None:
+def _init_worker(progress, parent: int) -> None:
     """A worker: the canonical thread count; Ctrl-C is the parent's to handle (it stops the
     workers); and on Linux the worker dies with its parent, even a parent killed with -9."""
     import signal
@@ -173,13 +174,23 @@ def _init_worker(progress) -> None:
 
     tqdm.set_lock(threading.RLock())
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
+
+def die_with_parent(parent: int) -> None:
+    """In a worker process of ``parent`` (its pid): on Linux, be killed when the parent dies, even
+    by ``kill -9`` (which gives the parent no chance to stop its workers); and exit at once if it
+    died already, while this worker was still starting. Elsewhere a no-op."""
     if sys.platform.startswith("linux"):
         import ctypes
+        import signal
 
         try:
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
         except (OSError, AttributeError):
             pass
+        if os.getppid() != parent:  # orphaned before the line above: adopted by another process
+            os._exit(1)
 
 
 def _call(fn, args, key):

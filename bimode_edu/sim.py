@@ -9,6 +9,7 @@ torque), plus ground truth kept apart for checking (true angle, contact torque, 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -23,6 +24,42 @@ from .robot import ARMS, HOME, JOINT_NAMES, N_JOINTS, ArmIndex, load_model, set_
 
 class SimulationDiverged(RuntimeError):
     """The simulation left the physical range (NaN, or a joint faster than the motor can turn)."""
+
+
+class ControllerSaturationWarning(UserWarning):
+    """The torque command sat at the motors' limit on most ticks of a run: the controller's gains
+    ask for more torque than the motors give, so the run shows the limit, not the control law."""
+
+
+#: Share of ticks (0..1) with a saturated command above which a run is reported.
+SATURATION_WARNING = 0.5
+
+
+def saturation_fraction(tau_ref: np.ndarray, limit: float) -> np.ndarray:
+    """Share of ticks on which any joint of either arm sat at the torque limit ``limit`` (Nm):
+    ``tau_ref`` (T, ..., 2, 5) -> (...)."""
+    at_limit = np.abs(tau_ref) >= limit - 1e-9
+    return np.mean(np.any(at_limit, axis=(-2, -1)), axis=0)
+
+
+def saturation_warnings(tau_ref: np.ndarray, config: BilateralConfig) -> list[str]:
+    """One line per environment of ``tau_ref`` (T, n_envs, 2, 5) or (T, 2, 5) whose command sat
+    at the limit on more than :data:`SATURATION_WARNING` of the ticks; empty if none did."""
+    share = np.atleast_1d(saturation_fraction(tau_ref, config.torque_limit))
+    return [
+        f"the torque command sat at the {config.torque_limit:g} Nm limit on {100 * f:.1f} % of "
+        f"the ticks{f' (environment {e})' if len(share) > 1 else ''}: the controller's gains "
+        f"(kp {_gain(config.kp)}, kd {_gain(config.kd)}, kf {_gain(config.kf)}) ask for more "
+        "than the motors give"
+        for e, f in enumerate(share)
+        if f > SATURATION_WARNING
+    ]
+
+
+def _gain(value) -> str:
+    """A per-joint gain as text: one number, or one per joint."""
+    values = np.ravel(value)
+    return f"{values[0]:g}" if values.size == 1 else "(" + ", ".join(f"{v:g}" for v in values) + ")"
 
 
 #: A hand acts on the leaders: (sim, tick) -> torque on the five leader joints (n_envs, 5) in Nm.
@@ -69,6 +106,15 @@ class Recording:
     def window(self, start: float, stop: float = np.inf) -> np.ndarray:
         """Boolean mask (T,) of samples with start <= time < stop (s)."""
         return (self.time >= start) & (self.time < stop)
+
+    def saturation_fraction(self) -> np.ndarray:
+        """Share of ticks with any joint's command at the torque limit, (n_envs,)."""
+        return saturation_fraction(self.tau_ref, self.config.torque_limit)
+
+    @property
+    def warnings(self) -> list[str]:
+        """What in this run should not be trusted (a command saturated on most ticks)."""
+        return saturation_warnings(self.tau_ref, self.config)
 
 
 class BilateralSim:
@@ -304,7 +350,7 @@ class BilateralSim:
             hand_log[k] = self.hand_torque
             if on_tick is not None:
                 on_tick(self, k)
-        return Recording(
+        recording = Recording(
             time=time,
             hand=hand_log,
             contact=contact,
@@ -313,6 +359,9 @@ class BilateralSim:
             config=self.config,
             **rec,
         )
+        for line in recording.warnings:
+            warnings.warn(line, ControllerSaturationWarning, stacklevel=2)
+        return recording
 
 
 def geom_arm(model: mujoco.MjModel) -> np.ndarray:

@@ -15,7 +15,7 @@ Layout of ``episode_XXX.hdf5`` (all datasets float64, T samples at 1 kHz, gzip-c
 
 ``/observations/qpos``, ``qvel`` and ``/action`` are the names ACT's loaders (and LeRobot's ALOHA
 conversion, which also reads ``effort``) expect; a bilateral dataset's action is the leader's state.
-Files are written to a temporary name and renamed, so a file is complete or absent.
+Files are built in memory, written to a temporary name and renamed, so a file is complete or absent.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import h5py
 import numpy as np
 
 from . import __version__
-from .files import atomic_path
+from .files import atomic_write
 
 FORMAT = "bimode-edu-episode/1"
 RATE_HZ = 1000
@@ -88,7 +88,11 @@ def write_episode(path: str | os.PathLike, episode, config_hash: str) -> Path:
         "ground_truth/contact_force": episode.contact_force,
         "ground_truth/wiped": episode.wiped,
     }
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+    # The file is built in memory (HDF5's core driver) and written in one go: on a full disk
+    # HDF5's own close fails inside the C library (we saw a segfault); a plain write fails cleanly.
+    # The image is byte for byte what HDF5 writes to disk directly.
+    f = h5py.File(f"{path.name}.in-memory", "w", driver="core", backing_store=False)
+    try:
         for name, value in arrays.items():
             f.create_dataset(name, data=np.asarray(value, dtype=np.float64), compression="gzip",
                              compression_opts=4, shuffle=True)  # fmt: skip
@@ -106,6 +110,11 @@ def write_episode(path: str | os.PathLike, episode, config_hash: str) -> Path:
                 "bimode_edu": __version__,
             }
         )
+        f.flush()
+        image = f.id.get_file_image()
+    finally:
+        f.close()
+    atomic_write(path, image)
     return path
 
 

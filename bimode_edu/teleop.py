@@ -123,6 +123,7 @@ def free_motion(
         .max(0)
         .tolist(),
         "leader_joint1_peak_speed_rad_s": float(leader_speed),
+        "saturation_fraction": float(rec.saturation_fraction()[0]),
     }
     return TeleopRun("free motion", rec, window, metrics)
 
@@ -157,6 +158,7 @@ def press(
         "force_balance_ratio": force_balance(rec, window).tolist(),
         "rfob_relative_error": rfob_error(rec, window).tolist(),
         "tracking_rms_rad": _rms(rec.theta_true[mask, 0, 0] - rec.theta_true[mask, 0, 1]).tolist(),
+        "saturation_fraction": float(rec.saturation_fraction()[0]),
     }
     return TeleopRun("press on the block", rec, window, metrics)
 

@@ -22,7 +22,7 @@ import torch
 from tqdm.auto import tqdm
 
 from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
-from .files import atomic_write, provenance, write_json
+from .files import atomic_write, check_output_dir, provenance, write_json
 from .model import BiModePolicy, PolicyConfig, losses
 from .pool import torch_threads
 
@@ -189,6 +189,7 @@ def _train(config, dataset_dir, out, seed, resume, progress, eval_every, checkpo
     ckpt_path = out / "checkpoint.pt"
     if ckpt_path.exists() and not resume:
         raise ValueError(f"{ckpt_path} exists: pass resume=True (--resume) or choose another out")
+    check_output_dir(out, what="training output")
     demos = load_dataset(dataset_dir)
     if episodes is None:
         per_condition = len(demos) // 9
@@ -208,15 +209,20 @@ def _train(config, dataset_dir, out, seed, resume, progress, eval_every, checkpo
     step, log, wall = 0, [], 0.0
     if resume and ckpt_path.exists():
         state = load_checkpoint(ckpt_path)
-        if state["config"] != config.to_dict() or state["seed"] != seed:
-            raise ValueError(f"{ckpt_path}: was trained with another configuration or seed")
+        theirs = {**state["config"], "seed": state["seed"]}
+        ours = {**config.to_dict(), "seed": seed}
+        differ = [f"{k} {theirs.get(k)!r}, not {ours.get(k)!r}" for k in {**theirs, **ours}
+                  if theirs.get(k) != ours.get(k)]  # fmt: skip
+        if differ:
+            raise ValueError(f"{ckpt_path}: cannot resume, it was trained with "
+                             f"{'; '.join(differ)}")  # fmt: skip
         if state.get("device", "cpu") != dev.type:
             raise ValueError(f"{ckpt_path}: was trained on {state.get('device', 'cpu')}, not "
                              f"{dev.type}; resume it on the same device")  # fmt: skip
         if state["dataset_key"] != demos.manifest["dataset_key"]:
             raise ValueError(f"{ckpt_path}: was trained on dataset {state['dataset_key']}, "
                              f"not {demos.manifest['dataset_key']}")  # fmt: skip
-        model.load_state_dict(state["model"])
+        _load_weights(model, state["model"], ckpt_path)
         optim.load_state_dict(state["optimizer"])
         generator.set_state(state["generator"])
         torch.set_rng_state(state["torch_rng"])
@@ -342,9 +348,22 @@ def load_policy(path: str | os.PathLike, expect: str | None = None):
     if "latent_commands" not in state:
         raise ValueError(f"{path}: training did not finish (no latent commands); resume it")
     model = BiModePolicy(config)
-    model.load_state_dict(state["model"])
+    _load_weights(model, state["model"], path)
     model.eval()
     return model, Normalizer.from_dict(state["normalizer"]), state
+
+
+def _load_weights(model: torch.nn.Module, weights: dict, path: str | os.PathLike) -> None:
+    """``model.load_state_dict(weights)``; weights that do not fit the checkpoint's own stored
+    configuration (a damaged or hand-edited file) are refused naming the file."""
+    try:
+        model.load_state_dict(weights)
+    except RuntimeError as err:
+        lines = [line.strip() for line in str(err).splitlines()[1:] if line.strip()]
+        detail = lines[0] if lines else str(err)
+        raise ValueError(
+            f"{path}: its weights do not fit its stored configuration ({detail})"
+        ) from err
 
 
 def policy_dir(config: PolicyConfig, seed: int, dataset: str | os.PathLike,

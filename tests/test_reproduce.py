@@ -69,7 +69,7 @@ def test_plan_rejects_bad_presets_and_seeds(capsys):
     with pytest.raises(ValueError, match="seeds = 0"):
         Plan("quick", 0)
     assert main(["reproduce", "--preset", "quick", "--seeds", "0", "--no-progress"]) == 2
-    assert "seeds = 0" in capsys.readouterr().err
+    assert "argument --seeds: 0: expected an integer >= 1" in capsys.readouterr().err
 
 
 def test_reproduce_quick_writes_every_artefact(tmp_path):

@@ -37,7 +37,7 @@ def test_resuming_a_stopped_run_gives_the_same_weights(quick_run, small, tmp_pat
     a = load_checkpoint(path)["model"]
     b = load_checkpoint(out / "checkpoint.pt")["model"]
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-    with pytest.raises(ValueError, match="another configuration or seed"):
+    with pytest.raises(ValueError, match="cannot resume, it was trained with seed 0, not 1"):
         train(config, small, out, seed=1, progress=False, resume=True)
 
 
