@@ -21,6 +21,7 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
@@ -32,6 +33,7 @@ from tqdm.auto import tqdm
 
 from .files import check_output_dir, provenance, sha256_file, write_json
 from .pool import die_with_parent
+from .settings import bar_disable
 
 MANIFEST_FORMAT = "bimode-edu-dataset/1"
 LEVELS = (0.0, 0.5, 1.0)
@@ -168,11 +170,14 @@ def collect(
     seed: int = 0,
     jobs: int | None = None,
     progress: bool = True,
+    report: Callable[[int], None] | None = None,
 ) -> Path:
     """Collect (or finish collecting) the dataset in ``out``; returns the manifest's path.
 
     ``jobs`` worker processes (default: the CPU count, at most one per condition); ``jobs=1``
-    runs in this process. Raises ``ValueError`` if ``out`` holds a different dataset.
+    runs in this process. ``report(done)`` is told how many demonstrations are on disk, after
+    each batch (another command's progress bar). Raises ``ValueError`` if ``out`` holds a
+    different dataset.
     """
     plan = CollectPlan(demos_per_condition, seed)
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
@@ -203,7 +208,7 @@ def collect(
     todo = [t for t in trials if t["file"] not in done]
     batches = [[t for t in todo if t["condition"] == c] for c in range(len(LEVELS) ** 2)]
     batches = [b for b in batches if b]
-    bar = tqdm(total=len(trials), initial=len(done), disable=not progress, unit="demo",
+    bar = tqdm(total=len(trials), initial=len(done), disable=bar_disable(progress), unit="demo",
                desc="collecting")  # fmt: skip
     try:
         if batches:
@@ -213,6 +218,8 @@ def collect(
                     for entry in _run_batch(batch, str(out), chash):
                         done[entry["file"]] = entry
                     bar.update(len(batch))
+                    if report is not None:
+                        report(len(done))
             else:
                 pool = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
                                            initializer=die_with_parent,
@@ -224,6 +231,8 @@ def collect(
                         for entry in entries:
                             done[entry["file"]] = entry
                         bar.update(len(entries))
+                        if report is not None:
+                            report(len(done))
                 finally:  # on an error, the batches not started are dropped
                     pool.shutdown(wait=True, cancel_futures=True)
     finally:
@@ -282,12 +291,17 @@ def cache_root() -> Path:
 
 
 def ensure_dataset(
-    demos_per_condition: int = 5, seed: int = 0, progress: bool = True, jobs: int | None = None
+    demos_per_condition: int = 5,
+    seed: int = 0,
+    progress: bool = True,
+    jobs: int | None = None,
+    report: Callable[[int], None] | None = None,
 ) -> Path:
-    """The folder of the dataset for this plan, collected (or finished) if not complete yet."""
+    """The folder of the dataset for this plan, collected (or finished) if not complete yet
+    (``report``: as in :func:`collect`)."""
     plan = CollectPlan(demos_per_condition, seed)
     folder = cache_root() / "datasets" / plan.key()
     manifest = folder / "manifest.json"
     if not manifest.is_file():
-        collect(folder, demos_per_condition, seed, jobs=jobs, progress=progress)
+        collect(folder, demos_per_condition, seed, jobs=jobs, progress=progress, report=report)
     return folder

@@ -10,7 +10,7 @@ runs beside it.
 
 :func:`run_jobs` runs a list of :class:`Job` in ``workers`` processes (``spawn``: nothing of the
 parent's state leaks in), or in this process when ``workers`` is 1. A job's function is called
-as ``fn(*args, report=report)``; ``report(done)`` tells the parent how many of the job's
+as ``fn(*args, report=report)``; ``report(done, note="")`` tells the parent how many of the job's
 ``size`` units (training steps, say) are done, and the bar shows the sum, with the running jobs
 and their progress as its postfix. The bar is refreshed twice a second, so its elapsed time and
 rate keep moving during long jobs.
@@ -73,10 +73,11 @@ def _check_workers(workers: object) -> int:
     return workers
 
 
-def run_jobs(jobs: Sequence[Job], workers: int, bar=None) -> dict[str, Any]:
+def run_jobs(jobs: Sequence[Job], workers: int, bar=None, name: str = "jobs") -> dict[str, Any]:
     """Run ``jobs`` (in ``workers`` processes, or here when 1) and return their results by key.
 
-    ``bar`` (a tqdm bar whose total is the jobs' summed size, or None) follows their progress.
+    ``bar`` (a tqdm bar whose total is the jobs' summed size, or None) follows their progress;
+    a job that resumes is announced as ``name: resuming KEY from DONE / SIZE``.
     The first job that raises cancels the ones not started and re-raises in the parent.
     """
     workers = _check_workers(workers)
@@ -86,10 +87,12 @@ def run_jobs(jobs: Sequence[Job], workers: int, bar=None) -> dict[str, Any]:
     progress = {j.key: j.done for j in jobs}
     running: set[str] = set()
     state = _BarState(bar, jobs, progress, running)
-    if bar is not None and not getattr(bar, "disable", False):
+    notes = state.notes
+    if bar is not None:
         for job in jobs:
-            if 0 < job.done < job.size:  # a stopped training: say where it picks up
-                bar.write(f"{bar.desc}: resuming {job.key} from {job.done} / {job.size}")
+            if 0 < job.done < job.size:  # a stopped training: say where it picks up, even in a log
+                bar.write(f"{name}: resuming {job.key} from {job.done} / {job.size}",
+                          file=sys.stderr)  # fmt: skip
     if workers == 1 or len(jobs) <= 1:
         results = {}
         with torch_threads():
@@ -97,8 +100,8 @@ def run_jobs(jobs: Sequence[Job], workers: int, bar=None) -> dict[str, Any]:
                 running.add(job.key)
                 state.show()
 
-                def report(done: int, key: str = job.key) -> None:
-                    progress[key] = done
+                def report(done: int, note: str = "", key: str = job.key) -> None:
+                    progress[key], notes[key] = done, note
                     state.show(throttle=True)
 
                 results[job.key] = job.fn(*job.args, report=report)
@@ -110,6 +113,7 @@ def run_jobs(jobs: Sequence[Job], workers: int, bar=None) -> dict[str, Any]:
 
 
 def _run_in_pool(jobs, workers, state, progress, running) -> dict[str, Any]:
+    notes = state.notes
     context = get_context("spawn")
     # Progress from the workers, through a pipe each worker receives when it starts. (A pipe, not
     # a multiprocessing.Queue: its semaphores would outlive workers stopped by Ctrl-C. Messages
@@ -125,7 +129,7 @@ def _run_in_pool(jobs, workers, state, progress, running) -> dict[str, Any]:
     try:
         while pending:
             finished, pending = wait(pending, timeout=REFRESH_S, return_when=FIRST_COMPLETED)
-            _drain(reader, progress, running)
+            _drain(reader, progress, running, notes)
             for future in finished:
                 key = futures[future]
                 results[key] = future.result()  # re-raises a worker's error here
@@ -146,10 +150,10 @@ def _run_in_pool(jobs, workers, state, progress, running) -> dict[str, Any]:
     return results
 
 
-def _drain(reader, progress: dict, running: set) -> None:
+def _drain(reader, progress: dict, running: set, notes: dict) -> None:
     while reader.poll():
-        key, done = reader.recv()
-        progress[key] = done
+        key, done, note = reader.recv()
+        progress[key], notes[key] = done, note
         running.add(key)
 
 
@@ -195,10 +199,10 @@ def die_with_parent(parent: int) -> None:
 
 def _call(fn, args, key):
     """In a worker: run one job, relaying its progress to the parent."""
-    _PROGRESS.send((key, 0))
+    _PROGRESS.send((key, 0, ""))
 
-    def report(done: int) -> None:
-        _PROGRESS.send((key, int(done)))
+    def report(done: int, note: str = "") -> None:
+        _PROGRESS.send((key, int(done), str(note)[:40]))
 
     return fn(*args, report=report)
 
@@ -209,6 +213,7 @@ class _BarState:
     def __init__(self, bar, jobs: Sequence[Job], progress: dict, running: set) -> None:
         self.bar, self.progress, self.running = bar, progress, running
         self.size = {j.key: j.size for j in jobs}
+        self.notes: dict[str, str] = {}  # each job's last word (a training's loss)
         self._last = 0.0
 
     def show(self, throttle: bool = False) -> None:
@@ -222,6 +227,7 @@ class _BarState:
         parts = []
         for key in sorted(self.running):
             size = self.size[key]
-            parts.append(key if size <= 1 else f"{key} {self.progress[key]}/{size}")
+            note = f" {self.notes[key]}" if self.notes.get(key) else ""
+            parts.append((key if size <= 1 else f"{key} {self.progress[key]}/{size}") + note)
         self.bar.set_postfix_str(" · ".join(parts), refresh=False)
         self.bar.refresh()

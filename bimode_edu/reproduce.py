@@ -41,6 +41,7 @@ from .files import atomic_write, file_lock, provenance, save_figure, write_json
 from .model import PRESETS, PolicyConfig
 from .pool import THREADS, Job, default_workers, run_jobs
 from .results import LABELS, markdown, table, unseen_markdown
+from .settings import bar_disable
 from .train import ensure_policy, finished, load_checkpoint, policy_dir, resolve_device
 
 #: Rollouts per condition and time limit of each preset's evaluation. The quick preset's policy
@@ -129,9 +130,8 @@ class _Stages:
         """A stage of ``items`` products; its bar counts ``total`` units (default: the items)."""
         self.record[name] = {"wall_s": 0.0, "items": items, "from_cache": 0, "compute_s": 0.0}
         self._t = time.perf_counter()
-        # disable=None: quiet where the output is not a terminal (a CI log), as tqdm defines it.
         return tqdm(total=total or items, desc=desc or name, unit=unit,
-                    disable=None if progress else True)  # fmt: skip
+                    disable=bar_disable(progress))  # fmt: skip
 
     def item(self, name: str, compute_s: float, cached: bool) -> None:
         r = self.record[name]
@@ -282,13 +282,19 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
     stages = _Stages()
     started = time.perf_counter()
 
-    bar = stages.start("dataset", 1, progress)
     n_demos = DEMOS_PER_CONDITION[preset]
+    n_trials = len(CollectPlan(n_demos).trials())
+    bar = stages.start("dataset", 1, progress, total=n_trials, unit="demo")
+
+    def collected(done: int) -> None:
+        bar.n = done
+        bar.refresh()
+
     cached = (cache_root() / "datasets" / CollectPlan(n_demos).key() / "manifest.json").is_file()
-    dataset = ensure_dataset(n_demos, progress=False)
+    dataset = ensure_dataset(n_demos, progress=False, report=collected)
     demos = load_dataset(dataset)
     stages.item("dataset", demos.manifest.get("wall_s_this_run", 0.0), cached)
-    bar.update(1)
+    collected(n_trials)
     stages.finish("dataset", bar)
 
     workers = plan.workers
@@ -311,7 +317,7 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         )
     bar = stages.start("train", len(runs), progress, total=steps * len(runs), unit="step")
     # Trainings on an accelerator share it one after another; CPU trainings take a core each.
-    paths = run_jobs(jobs, workers if plan.device == "cpu" else 1, bar)
+    paths = run_jobs(jobs, workers if plan.device == "cpu" else 1, bar, name="train")
     checkpoints = {(name, s): Path(paths[_run_key(name, s)]) for name, s in runs}
     for run in runs:
         wall = load_checkpoint(checkpoints[run])["wall_s"]

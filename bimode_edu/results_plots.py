@@ -77,12 +77,8 @@ def plot_adherence_grid(evaluations: Mapping[str, Sequence[dict]], reference: di
                     )
             m = [e["axes"][feature]["mde"] for e in evs]
             s = [e["axes"][feature]["slope_ratio"] for e in evs]
-            ax.set_title(
-                f"{LABELS[name]}\nMDE {_nanmean(m):.3f}, slope {_nanmean(s):.3f}"
-                if i == 0
-                else f"MDE {_nanmean(m):.3f}, slope {_nanmean(s):.3f}",
-                fontsize=9,
-            )
+            head = f"{LABELS[name]}\n" if i == 0 else ""
+            ax.set_title(head + _metrics_title(m, s), fontsize=9)
             names_ = SPEED_NAMES if label == "y_temp" else FORCE_NAMES
             ax.set_xticks(list(LEVELS), [f"{v:g}\n{names_[v]}" for v in LEVELS], fontsize=8)
             ax.set_xlabel(f"commanded {label}", fontsize=8)
@@ -145,6 +141,13 @@ def plot_profiles(demos: Sequence, showcase: Mapping[str, dict]):
     return fig
 
 
+def _metrics_title(mde: Sequence[float], slope: Sequence[float]) -> str:
+    """"MDE x, slope y" over seeds; where no seed has a fitted line, says why nothing is drawn."""
+    if not np.isfinite(np.asarray(mde, dtype=float)).any():
+        return "MDE —, slope —: no fitted line\n(no level had a rollout with three strokes)"
+    return f"MDE {_nanmean(mde):.3f}, slope {_nanmean(slope):.3f}"
+
+
 def plot_seed_spread(record: dict):
     """MDE and slope ratio on both axes per configuration: each training seed (dots), their
     mean (bar), and the paper's value (black x) for orientation."""
@@ -157,7 +160,7 @@ def plot_seed_spread(record: dict):
             vals = np.asarray(s["per_seed"], dtype=float)
             ax.bar(
                 i,
-                s["mean"] if np.isfinite(s["mean"]) else 0,
+                s["mean"] if s["mean"] is not None and np.isfinite(s["mean"]) else 0,
                 color=COLOURS[r["configuration"]],
                 alpha=0.45,
             )
@@ -184,7 +187,9 @@ def plot_seed_spread(record: dict):
             rotation=30,
             fontsize=7,
         )
-        ax.set_title(f"{axis} {metric.replace('_', ' ')}", fontsize=9)
+        measured = [np.isfinite(np.asarray(r[axis][metric]["per_seed"], float)).any() for r in rows]
+        note = "" if any(measured) else "\nnothing measured (no fitted line): only the paper's x"
+        ax.set_title(f"{axis} {metric.replace('_', ' ')}{note}", fontsize=9)
     axes[0].legend(fontsize=7)
     n = max(len(r["train_seeds"]) for r in rows)
     fig.suptitle(f"spread over {n} training seed{'s' * (n > 1)} (dots), mean (bars)", fontsize=10)

@@ -47,6 +47,7 @@ from .dataset import POLICY_RATE_HZ, Normalizer
 from .demonstrator import HOLD, check_directive, plan_trial
 from .episode import LEVELS, Episode
 from .metrics import N_STROKES, detect_strokes, state_features
+from .pool import torch_threads
 from .robot import N_JOINTS, ArmIndex, joint_limits
 from .sim import BilateralSim
 from .whiteboard import INK_EVERY, SCENE, STROKE_AMPLITUDE, BoardContact, initial_pose
@@ -431,10 +432,14 @@ def run_rollouts(
         return PolicyLeader(policy, z_c, start, per_step, execution, ensemble_m)
 
     started = _time.perf_counter()
-    parts = _closed_loop(
-        plans, make_leader, limit, duration is None, fps, config, progress,
-        f"{len(plans)} rollout{'s' * (len(plans) > 1)}", check=policy.check_scene,
-    )  # fmt: skip
+    # One intra-op thread, as in the evaluation's workers: a forward pass every 10 ms is too small
+    # to share, and a second thread waiting for a busy core made a rollout 9 x slower on a loaded
+    # machine (10.8 s against 1.7 s; 1.2 s against 1.1 s on idle cores).
+    with torch_threads():
+        parts = _closed_loop(
+            plans, make_leader, limit, duration is None, fps, config, progress,
+            f"{len(plans)} rollout{'s' * (len(plans) > 1)}", check=policy.check_scene,
+        )  # fmt: skip
     wall = _time.perf_counter() - started
     out = []
     for e, part in enumerate(parts):

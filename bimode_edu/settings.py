@@ -15,3 +15,17 @@ def quick_mode() -> bool:
     if value in ("1", "true", "yes", "on"):
         return True
     raise ValueError(f"{QUICK_ENV}={value!r}: expected 1/true/yes or 0/false/no")
+
+
+def bar_disable(progress: bool) -> bool | None:
+    """tqdm's ``disable`` for a long command's bar: off when not asked for; else shown where a
+    person watches (a terminal, a Jupyter kernel) and quiet in a log or a pipe (``None``: tqdm
+    checks for a terminal)."""
+    if not progress:
+        return True
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return None
+    shell = get_ipython()
+    return False if shell is not None and "IPKernelApp" in shell.config else None

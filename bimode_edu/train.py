@@ -25,6 +25,7 @@ from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
 from .files import atomic_write, check_output_dir, provenance, write_json
 from .model import BiModePolicy, PolicyConfig, losses
 from .pool import torch_threads
+from .settings import bar_disable
 
 CHECKPOINT_FORMAT = "bimode-edu-policy/4"  # 4: the decoder stream starts from its queries
 LEVELS = (0.0, 0.5, 1.0)
@@ -155,7 +156,7 @@ def train(
     stop_after: int | None = None,
     device: str | torch.device = "cpu",
     episodes: Sequence[int] | None = None,
-    report: Callable[[int], None] | None = None,
+    report: Callable[..., None] | None = None,
 ) -> Path:
     """Train ``config`` on the dataset in ``dataset_dir``; returns ``out/checkpoint.pt``.
 
@@ -170,7 +171,8 @@ def train(
     ``stop_after`` ends the run early at that step (as a kill would, after a checkpoint): used to
     show and test that resuming gives the same weights as an uninterrupted run.
 
-    ``report(step)`` is called as the run goes (a parent process's progress bar). On the CPU a run
+    ``report(step, note)`` is called as the run goes (a parent process's progress bar; the note
+    is the latest training loss). On the CPU a run
     uses :data:`~bimode_edu.pool.THREADS` intra-op threads, alone or beside others, so that a
     seed fixes it wherever it runs.
     """
@@ -249,7 +251,7 @@ def _train(config, dataset_dir, out, seed, resume, progress, eval_every, checkpo
         _save(ckpt_path, state)
 
     model.train()
-    bar = tqdm(total=config.steps, initial=step, disable=not progress, desc=config.name,
+    bar = tqdm(total=config.steps, initial=step, disable=bar_disable(progress), desc=config.name,
                unit="step")  # fmt: skip
     start = time.perf_counter() - wall
     running: dict[str, float] = {}
@@ -272,7 +274,7 @@ def _train(config, dataset_dir, out, seed, resume, progress, eval_every, checkpo
             bar.set_postfix(loss=f"{entry['train_loss']:.3f}")
         bar.update(1)
         if report is not None and (step % log_every == 0 or step == config.steps):
-            report(step)
+            report(step, f"loss {log[-1]['train_loss']:.3f}")
         if step % checkpoint_every == 0 or step == config.steps:
             wall = time.perf_counter() - start
             checkpoint()
@@ -400,7 +402,7 @@ def ensure_policy(
     demos_per_condition: int = 5,
     progress: bool = True,
     device: str | torch.device = "cpu",
-    report: Callable[[int], None] | None = None,
+    report: Callable[..., None] | None = None,
 ) -> Path:
     """The checkpoint of this configuration and seed on the cached dataset: loaded if a finished
     run is cached, trained (or resumed, if a run was stopped) otherwise (:func:`policy_dir`)."""

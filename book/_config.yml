@@ -6,7 +6,7 @@ author: bimode-edu contributors
 copyright: "2026"
 logo: ""
 only_build_toc_files: true
-exclude_patterns: [_build, "**/.ipynb_checkpoints", "notebooks/out"]
+exclude_patterns: [_build, "**/.ipynb_checkpoints"]
 
 execute:
   # Every notebook is executed at build time (outputs are never committed). The kernel inherits the
@@ -38,6 +38,7 @@ sphinx:
   extra_extensions: ["sphinx-mathjax-offline"]
   local_extensions:
     offline: _ext
+    kernels: _ext
   config:
     html_show_copyright: false
     html_show_sphinx: false

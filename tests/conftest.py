@@ -2,9 +2,21 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from bimode_edu import teleop
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _run_outside_the_repository(tmp_path_factory):
+    """Every test runs in a temporary folder, so that whatever it writes by a relative path (a
+    command's default ``out/``, MuJoCo's ``MUJOCO_LOG.TXT``) never lands in the repository."""
+    before = os.getcwd()
+    os.chdir(tmp_path_factory.mktemp("cwd"))
+    yield
+    os.chdir(before)
 
 
 @pytest.fixture(scope="session")

@@ -44,3 +44,29 @@ def test_the_toc_holds_every_notebook_and_the_results():
     assert (ROOT / "book" / "notebooks").resolve() == (ROOT / "notebooks").resolve()
     for name in ("table.md", "adherence.png", "rollout_force_0.5.html", "provenance.json"):
         assert (ROOT / "book" / "results" / "cpu" / name).is_file(), name
+
+
+def test_book_kernels_run_over_ipc_and_are_not_interrupted_at_shutdown():
+    import asyncio
+
+    spec = importlib.util.spec_from_file_location("kernels", ROOT / "book" / "_ext" / "kernels.py")
+    kernels = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(kernels)
+    km = kernels.BookKernelManager()
+    assert km.transport == "ipc" and Path(km.ip).is_absolute()  # no TCP warning, any cwd
+    sent = []
+
+    async def interrupt(self):
+        sent.append(self.shutting_down)
+
+    parent = kernels.AsyncKernelManager
+    original = parent._async_interrupt_kernel
+    parent._async_interrupt_kernel = interrupt
+    try:
+        km.shutting_down = True  # what jupyter_client sets before its interrupt-then-shutdown
+        asyncio.run(km._async_interrupt_kernel())
+        km.shutting_down = False  # a cell timeout still interrupts
+        asyncio.run(km._async_interrupt_kernel())
+    finally:
+        parent._async_interrupt_kernel = original
+    assert sent == [False]

@@ -158,3 +158,35 @@ def test_train_cli_quick_run(small, tmp_path, capsys):
     assert (out / "checkpoint.pt").is_file() and (out / "losses.json").is_file()
     assert main([*args, "--no-progress"]) == 2  # exists: needs --resume
     assert "--resume" in capsys.readouterr().err
+
+
+def test_ctrl_c_during_collect_ends_in_one_line_and_the_same_command_finishes(tmp_path):
+    """SIGINT (what Ctrl-C sends) to a running ``collect``: exit code 130, one line naming what was
+    kept and the command that continues, no traceback; that command then completes the dataset."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "demos"
+    command = [sys.executable, "-m", "bimode_edu.cli", "collect", "--out", str(out),
+               "--demos-per-condition", "1", "--jobs", "2"]  # fmt: skip
+    env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
+    proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / "plan.json").exists():
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(1.0)  # the workers are simulating
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert "Traceback" not in err and len(lines) == 1, err
+    kept = "finished demonstrations are kept in the output folder"
+    again_line = "bimode-edu " + " ".join(command[3:])
+    assert lines[0] == f"bimode-edu collect: interrupted; {kept}; continue with: {again_line}"
+    assert not list(out.glob("*.tmp")) and not (out / "manifest.json").exists()
+    again = subprocess.run(command, env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert len(json.loads((out / "manifest.json").read_text())["episodes"]) == 9

@@ -10,7 +10,8 @@ import pytest
 
 from bimode_edu import results
 from bimode_edu.cli import main
-from bimode_edu.reproduce import Plan, load_results
+from bimode_edu.reproduce import QUICK_NOTE, Plan, load_results
+from bimode_edu.train import load_checkpoint
 
 REFERENCE = {
     "temporal": {"a": -4.0, "b": 6.0, "R": 4.3},
@@ -77,6 +78,8 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
     the notebooks, so whichever runs first does the work)."""
     assert main(["reproduce", "--preset", "quick", "--out", str(tmp_path), "--no-progress"]) == 0
     folder = tmp_path / "quick"
+    head = (folder / "table.md").read_text().split("\n\n")
+    assert head[1] + "\n\n" == QUICK_NOTE  # under the title: what quick results are
     for name in (
         "table.md",
         "table.json",
@@ -96,6 +99,15 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
         json.loads((folder / name).read_text(), parse_constant=pytest.fail)
     record = load_results(folder)
     assert [r["configuration"] for r in record["rows"]] == list(results.LABELS)
+    # A panel with nothing to draw says so in its title (quick policies rarely wipe).
+    from bimode_edu.results_plots import plot_seed_spread
+
+    fig = plot_seed_spread(record)
+    panels = [(a, m) for a in ("physical", "temporal") for m in ("mde", "slope_ratio")]
+    for ax, (axis, metric) in zip(fig.axes, panels, strict=True):
+        empty = not any(np.isfinite(np.asarray(r[axis][metric]["per_seed"], float)).any()
+                        for r in record["rows"])  # fmt: skip
+        assert ("nothing measured" in ax.get_title()) == empty, ax.get_title()
     prov = record["provenance"]
     assert set(prov["stages"]) == {"dataset", "train", "evaluate", "unseen", "showcase", "report"}
     assert prov["preset"] == "quick" and prov["training_seeds"] == [0]
@@ -125,9 +137,9 @@ def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
     proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
     policies = tmp_path / "cache" / "policies"
     deadline = time.monotonic() + 120
-    while not (policies.is_dir() and any(policies.iterdir())):  # a training has started
+    while not list(policies.glob("*/checkpoint.pt")):  # a training has written a checkpoint
         assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.2)
+        time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
     err = proc.communicate(timeout=60)[1]
     assert proc.returncode == 130, err
@@ -136,8 +148,18 @@ def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
     assert "interrupted" in last and "continue with: bimode-edu reproduce --preset quick" in last
     time.sleep(1)
     assert _processes_with(str(tmp_path / "cache")) == []  # no worker outlived its parent
-    assert subprocess.run(command, env=env, capture_output=True).returncode == 0
+    stopped = []  # what the rerun must say of each training the signal stopped midway
+    for path in policies.glob("*/checkpoint.pt"):
+        state = load_checkpoint(path)
+        if 0 < state["step"] < state["config"]["steps"]:
+            stopped.append(f"train: resuming {state['config']['name']} seed {state['seed']} from "
+                           f"{state['step']} / {state['config']['steps']}")  # fmt: skip
+    assert stopped, "the signal came when no training was midway"
+    again = subprocess.run(command, env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
     assert (tmp_path / "results" / "quick" / "table.json").is_file()
+    for line in stopped:  # said even where the output is a log, not a terminal
+        assert line in again.stderr, again.stderr
 
 
 def _processes_with(text: str) -> list[int]:

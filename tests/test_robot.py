@@ -82,7 +82,12 @@ def test_home_gravity_without_fingers_is_the_design_sanity_value():
     m = load_model()
     for arm in ARMS:
         for finger in ("finger_l", "finger_r"):
-            m.body_mass[m.body(f"{arm}/{finger}").id] = 0.0
+            body = m.body(f"{arm}/{finger}").id
+            m.body_mass[body] = 0.0
+            m.body_inertia[body] = 0.0
+            # A massless finger's slide joint would make the mass matrix singular (MuJoCo warns,
+            # into MUJOCO_LOG.TXT); armature keeps it regular and exerts no gravity torque.
+            m.dof_armature[m.body_dofadr[body]] = 1e-6
     tau = _home_gravity(m)
     assert tau[1] == pytest.approx(-0.44, abs=0.01)
     assert tau[2] == pytest.approx(-0.36, abs=0.01)

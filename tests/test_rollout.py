@@ -148,3 +148,30 @@ def test_a_safety_stop_freezes_one_follower_and_spares_the_others():
         sim.step()
     assert np.array_equal(sim.datas[0].qpos, frozen)
     assert np.abs(sim.theta_true[1, 1] - initial_pose()[1]).max() < 0.01  # env 1 holds its pose
+
+
+def test_rollouts_use_the_canonical_thread_count_and_restore_it(quick_run, monkeypatch):
+    """A forward pass per 10 ms is too small to share between threads; a second thread waiting
+    for a busy core made rollouts 9 x slower on a loaded machine."""
+    import torch
+
+    from bimode_edu.pool import THREADS
+
+    _, path = quick_run
+    policy = TrainedPolicy(path)
+    seen = []
+    predict = policy.predict
+
+    def counting(state, z_c):
+        seen.append(torch.get_num_threads())
+        return predict(state, z_c)
+
+    monkeypatch.setattr(policy, "predict", counting)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        run_rollout(policy, 0.5, 0.5, seed=0, duration=0.2, fps=0)
+        assert seen and set(seen) == {THREADS}
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

@@ -1,0 +1,52 @@
+"""Sphinx extension: the kernels that execute the book's notebooks start and stop quietly.
+
+MyST-NB executes each notebook through nbclient with jupyter_client's ``AsyncKernelManager``, and
+offers no setting for it: nbclient looks the class up as ``jupyter_client.AsyncKernelManager`` when
+it starts a kernel, so this extension puts its own subclass there (in the build's process only).
+Two of that manager's defaults made every book build print alarming lines that said nothing about
+the notebooks:
+
+* it connects over TCP, and ipykernel 7 warns "Kernel is running over TCP without encryption" once
+  per notebook. Here the kernels use IPC (local Unix sockets beside the connection file in
+  Jupyter's runtime folder), which ipykernel recommends and which nothing off this machine reaches;
+* before asking a kernel to shut down it sends SIGINT (``KernelManager._async_shutdown_kernel``),
+  and a kernel still finishing its last request (matplotlib's inline backend drawing the last
+  cell's figure) reports "ERROR | KeyboardInterrupt caught in kernel" — after every cell has
+  succeeded. Here the shutdown is asked for without that interrupt; a kernel that does not answer
+  is still killed after jupyter_client's wait, and an interrupt on a cell timeout is unchanged.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from pathlib import Path
+
+import jupyter_client
+from jupyter_client.manager import AsyncKernelManager
+from traitlets import CaselessStrEnum
+
+
+class BookKernelManager(AsyncKernelManager):
+    """A ``KernelManager`` over IPC that does not interrupt a kernel it is shutting down."""
+
+    transport = CaselessStrEnum(["tcp", "ipc"], default_value="ipc", config=True)
+
+    def _ip_default(self) -> str:
+        # An absolute socket path: jupyter_client's default for IPC is relative ("kernel-ipc"),
+        # and the kernel runs in the notebook's folder while this process does not.
+        from jupyter_core.paths import jupyter_runtime_dir
+
+        folder = Path(jupyter_runtime_dir())
+        folder.mkdir(parents=True, exist_ok=True)
+        return str(folder / f"book-{os.getpid()}-{uuid.uuid4().hex[:8]}-ipc")
+
+    async def _async_interrupt_kernel(self) -> None:
+        if self.shutting_down:  # the interrupt jupyter_client sends before every shutdown
+            return
+        await super()._async_interrupt_kernel()
+
+
+def setup(app):
+    jupyter_client.AsyncKernelManager = BookKernelManager
+    return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
