@@ -171,18 +171,27 @@ def _jsonable(obj: Any) -> Any:
 
 
 def provenance() -> dict[str, str | None]:
-    """Package version and the git commit of the code: of the checkout the package runs from
-    (an editable install), or else of the current folder's checkout (``pip install .`` run
-    there copies the package out of it)."""
-    commit = None
-    for where in (Path(__file__).resolve().parent, Path.cwd()):
-        try:
-            out = subprocess.run(
-                ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=5
-            )
-        except (OSError, subprocess.SubprocessError):
-            continue
-        if out.returncode == 0 and out.stdout.strip():
-            commit = out.stdout.strip()
-            break
+    """Package version and the git commit of the code that runs: of the checkout the package
+    runs from (an editable install); else the commit its wheel was built from
+    (``bimode_edu/_commit.txt``, written by ``hatch_build.py``); else that of the current
+    folder's checkout."""
+    package = Path(__file__).resolve().parent
+    commit = _git_commit(package)
+    if commit is None:
+        built = package / "_commit.txt"
+        if built.is_file():
+            commit = built.read_text().split()[0] or None
+    if commit is None:
+        commit = _git_commit(Path.cwd())
     return {"bimode_edu": __version__, "git_commit": commit}
+
+
+def _git_commit(where: Path) -> str | None:
+    """``git rev-parse HEAD`` in ``where``, or None (no git, or not a checkout)."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=5
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None

@@ -17,12 +17,17 @@ def quick_mode() -> bool:
     raise ValueError(f"{QUICK_ENV}={value!r}: expected 1/true/yes or 0/false/no")
 
 
+PROGRESS_ENV = "BIMODE_EDU_PROGRESS"
+
+
 def bar_disable(progress: bool) -> bool | None:
     """tqdm's ``disable`` for a long command's bar: off when not asked for; else shown where a
     person watches (a terminal, a Jupyter kernel) and quiet in a log or a pipe (``None``: tqdm
-    checks for a terminal)."""
+    checks for a terminal), unless ``BIMODE_EDU_PROGRESS=1`` asks for bars there too."""
     if not progress:
         return True
+    if os.environ.get(PROGRESS_ENV, "").strip().lower() in ("1", "true", "yes", "on"):
+        return False
     try:
         from IPython import get_ipython
     except ImportError:

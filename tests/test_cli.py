@@ -190,3 +190,45 @@ def test_ctrl_c_during_collect_ends_in_one_line_and_the_same_command_finishes(tm
     again = subprocess.run(command, env=env, capture_output=True, text=True)
     assert again.returncode == 0, again.stderr
     assert len(json.loads((out / "manifest.json").read_text())["episodes"]) == 9
+
+
+def test_provenance_names_the_commit_a_wheel_was_built_from(tmp_path, monkeypatch):
+    """Outside a checkout an installed package reads the commit its wheel recorded; a checkout
+    the package runs from wins over it."""
+    package = tmp_path / "site-packages" / "bimode_edu"
+    package.mkdir(parents=True)
+    (package / "_commit.txt").write_text("0123abcd dirty\n")
+    monkeypatch.setattr(files, "__file__", str(package / "files.py"))
+    monkeypatch.chdir(tmp_path)  # not a checkout either
+    assert files.provenance()["git_commit"] == "0123abcd"
+    (package / "_commit.txt").unlink()
+    assert files.provenance()["git_commit"] is None
+
+
+def test_the_wheel_records_its_commit(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+    import zipfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True)
+    if shutil.which("git") is None or head.returncode != 0:
+        pytest.skip("not built from a git checkout")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
+                    "-w", str(tmp_path), str(root)], check=True, capture_output=True)  # fmt: skip
+    (wheel,) = tmp_path.glob("bimode_edu-*.whl")
+    with zipfile.ZipFile(wheel) as z:
+        recorded = z.read("bimode_edu/_commit.txt").decode().split()
+    assert recorded[0] == head.stdout.strip()
+
+
+def test_bars_show_on_a_terminal_stay_quiet_in_a_log_unless_asked(monkeypatch):
+    from bimode_edu.settings import bar_disable
+
+    monkeypatch.delenv("BIMODE_EDU_PROGRESS", raising=False)
+    assert bar_disable(False) is True  # --no-progress
+    assert bar_disable(True) is None  # tqdm decides: a terminal shows, a pipe or log does not
+    monkeypatch.setenv("BIMODE_EDU_PROGRESS", "1")
+    assert bar_disable(True) is False and bar_disable(False) is True
