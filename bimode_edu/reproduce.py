@@ -266,6 +266,7 @@ def reproduce(
 
 def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
     """:func:`reproduce`'s stages, under its lock."""
+    code = _git_state()  # the code that runs, before the run writes results into a checkout
     import matplotlib.pyplot as plt
 
     from .results_plots import (
@@ -434,7 +435,7 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
     stages.finish("report", bar)
 
     prov = {
-        **_git_state(),
+        **code,
         "command": command or " ".join(sys.argv),
         "preset": preset,
         "training_seeds": list(range(plan.seeds)),

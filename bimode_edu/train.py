@@ -59,9 +59,10 @@ def _device_of(model: BiModePolicy) -> torch.device:
     return next(model.parameters()).device
 
 
-#: Validation uses every VAL_STRIDE-th held-out sample: neighbouring 10 ms samples are nearly the
-#: same chunk, and the full pass cost about 12 % of a cpu-preset run.
-VAL_STRIDE = 4
+#: Validation uses every VAL_STRIDE-th held-out sample (every 80 ms): neighbouring 10 ms samples
+#: are nearly the same chunk. On two cpu-preset checkpoints the reconstruction loss over every
+#: 8th sample is within 1 % of the full pass, which took 23-38 s (10 per run); this one about 2 s.
+VAL_STRIDE = 8
 
 
 def _evaluate(model: BiModePolicy, data: ChunkDataset, batch: int = 512,
