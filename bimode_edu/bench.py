@@ -1,4 +1,5 @@
-"""Throughput figures of the simulator and controller, measured in one run (``bimode-edu bench``).
+"""Throughput of the simulator, controller, training and rollouts, measured in one run
+(``bimode-edu bench``).
 
 ``episode_real_time_factor`` is simulated seconds per wall second of one whole wiping trial
 (moderate speed and force, about 14 s simulated), everything included. ``collect_45_wall_s`` is
@@ -12,7 +13,7 @@ throughput of one one-thread job per core in the worker pool (what ``reproduce``
 ``rollout_1_wall_s`` is one 6 s closed-loop rollout (what a slider move costs) and
 ``rollout_45_wall_s`` 45 rollouts of the slowest condition side by side.
 
-Each figure is the median of ``repeats`` timed runs after one warm-up. All start from the same
+Each measurement is the median of ``repeats`` timed runs after one warm-up. All start from the same
 pose (the free-motion pose of ``teleop``) so raw and controlled physics do comparable work.
 """
 
@@ -46,16 +47,44 @@ def _median_rate(work: Callable[[], float], repeats: int) -> float:
 def run_benchmarks(
     steps: int = 4000, repeats: int = 5, n_batched: int = 45, with_rollouts: bool = True
 ) -> dict[str, object]:
-    """Measure every figure; ``steps`` ticks per timed run (1 ms each). ``with_rollouts`` needs
-    the cpu-preset Bi-MoDe policy: loaded from the cache, or trained first (minutes)."""
+    """Every measurement, in one dict; ``steps`` ticks per timed run (1 ms each).
+    ``with_rollouts`` needs the cpu-preset Bi-MoDe policy: loaded from the cache, or trained
+    first (minutes)."""
     if steps < 10 or repeats < 1 or n_batched < 1:
         raise ValueError(
             f"steps={steps}, repeats={repeats}, n_batched={n_batched}: "
             "expected steps >= 10, repeats >= 1, n_batched >= 1"
         )
+    sim = _simulation_rates(steps, repeats, n_batched)
+    # The pool's measurement runs for steps / 200 s (20 s at the default 4000 steps).
+    policy = {**_policy_timings(repeats), **_pool_throughput(max(2.0, steps / 200))}
+    rollouts = {}
+    if with_rollouts:
+        from .model import PolicyConfig
+        from .rollout import TrainedPolicy
+        from .train import ensure_policy
+
+        cpu_policy = TrainedPolicy(ensure_policy(PolicyConfig.named("bimode", "cpu")))
+        rollouts = {**rollout_timings(cpu_policy), **evaluation_timing(cpu_policy)}
+    return {
+        **sim,
+        **policy,
+        **rollouts,
+        "steps_per_run": steps,
+        "repeats": repeats,
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "bimode_edu": __version__,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+    }
+
+
+def _simulation_rates(steps: int, repeats: int, n_batched: int) -> dict[str, float]:
+    """Physics alone, with the controller, batched, a teleoperation run, a wiping trial and the
+    whole collection (see the module docstring)."""
     q0 = pose_for_tip(FREE_TIP, FREE_PITCH)
     pose = np.stack([q0, q0])
-
     single = BilateralSim(n_envs=1)
     model, data = single.model, single.datas[0]
 
@@ -100,16 +129,6 @@ def run_benchmarks(
             collect(tmp, demos_per_condition=5, seed=0, progress=False)
             return time.perf_counter() - start
 
-    # The pool's figure runs for steps / 200 s (20 s at the default 4000 steps).
-    policy = {**_policy_figures(repeats), **_pool_throughput(max(2.0, steps / 200))}
-    rollouts = {}
-    if with_rollouts:
-        from .model import PolicyConfig
-        from .rollout import TrainedPolicy
-        from .train import ensure_policy
-
-        cpu_policy = TrainedPolicy(ensure_policy(PolicyConfig.named("bimode", "cpu")))
-        rollouts = {**rollout_figures(cpu_policy), **evaluation_figure(cpu_policy)}
     raw_rate = _median_rate(raw, repeats)
     ctrl_rate = _median_rate(controlled, repeats)
     return {
@@ -121,15 +140,6 @@ def run_benchmarks(
         "batched_n_envs": n_batched,
         "episode_real_time_factor": _median_rate(episode, repeats),
         "collect_45_wall_s": collect_all(),
-        **policy,
-        **rollouts,
-        "steps_per_run": steps,
-        "repeats": repeats,
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-        "bimode_edu": __version__,
-        "python": platform.python_version(),
-        "machine": platform.machine(),
     }
 
 
@@ -184,7 +194,7 @@ def _pool_throughput(seconds: float = 20.0) -> dict[str, float]:
     return {"pool_train_samples_per_s": rate, "pool_workers": workers}
 
 
-def _policy_figures(repeats: int) -> dict[str, float]:
+def _policy_timings(repeats: int) -> dict[str, float]:
     """cpu-preset policy: one training step (ms) with one intra-op thread (the canonical count of
     every training, :mod:`~bimode_edu.pool`) and with two, the training samples per second of
     one process with one thread, and one inference forward pass (ms) for 1 and 45 environments
@@ -216,7 +226,7 @@ def _policy_figures(repeats: int) -> dict[str, float]:
     return out
 
 
-def rollout_figures(policy=None) -> dict[str, float]:
+def rollout_timings(policy=None) -> dict[str, float]:
     """Closed loop with the cached cpu-preset Bi-MoDe policy: one 6 s rollout as the slider runs
     it (15 fps of animation frames), and 45 rollouts of the slowest condition side by side, each
     until its three strokes are done or its time limit (wall seconds, one timed run each).
@@ -242,7 +252,7 @@ def rollout_figures(policy=None) -> dict[str, float]:
     return out
 
 
-def evaluation_figure(policy) -> dict[str, float]:
+def evaluation_timing(policy) -> dict[str, float]:
     """One whole evaluation (9 conditions x 5 rollouts, batched by speed, and the teacher-forced
     checks) of ``policy`` with one torch thread, as a worker of ``reproduce`` runs it."""
     from .evaluation import evaluate_policy, find_dataset

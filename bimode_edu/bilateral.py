@@ -139,21 +139,59 @@ def _check_range(
         raise ValueError(f"BilateralConfig.{name} = {v:g}: expected {lower} and < {hi:g}")
 
 
-#: Layout of the controller's state vector x (per environment) and output vector y, in columns.
-#: x = [lp(theta) 10 | observer lp 20 | tau_ref 10 | theta 10 | G(theta) 10]
-#: y = [lp(theta)' 10 | observer lp' 20 | tau_raw 10 | velocity 10 | [DOB, RFOB] 20]
-_X_SEGMENTS = {
-    "lp_v": (0, 10),
-    "lp_obs": (10, 30),
-    "tau": (30, 40),
-    "theta": (40, 50),
-    "g": (50, 60),
-}
-_Y_SEGMENTS = {"next": (0, 40), "velocity": (40, 50), "estimate": (50, 70)}
-_NX, _NY = 60, 70
+def _layout(*segments: tuple[str, int]) -> dict[str, tuple[int, int]]:
+    """Consecutive (start, stop) columns of named segments of the given widths."""
+    out, start = {}, 0
+    for name, width in segments:
+        out[name] = (start, start + width)
+        start += width
+    return out
 
 
-class BilateralController:
+#: One value per joint of both arms: the width of every segment below, or a multiple of it.
+_BOTH_ARMS = 2 * N_JOINTS
+#: Layout of the controller's state vector x (per environment) and output vector y, in columns:
+#: x = [lp(theta) | observer lp (DOB, RFOB) | tau_ref | theta | G(theta)]
+#: y = [next: lp(theta)' | observer lp' | tau_raw][velocity | [DOB, RFOB]]
+#: "next" is the part of y that becomes the first columns of x on the next tick.
+_X_SEGMENTS = _layout(
+    ("lp_v", _BOTH_ARMS),
+    ("lp_obs", 2 * _BOTH_ARMS),
+    ("tau", _BOTH_ARMS),
+    ("theta", _BOTH_ARMS),
+    ("g", _BOTH_ARMS),
+)
+_Y_SEGMENTS = _layout(
+    ("next", 4 * _BOTH_ARMS), ("velocity", _BOTH_ARMS), ("estimate", 2 * _BOTH_ARMS)
+)
+_NX, _NY = _X_SEGMENTS["g"][1], _Y_SEGMENTS["estimate"][1]  # 60, 70 for five joints
+_N_NEXT = _Y_SEGMENTS["next"][1]  # 40
+
+
+class _ObserverOutputs:
+    """What a controller's observers give, each (n_envs, 2, 5) with rows [leader, follower]:
+    ``velocity`` (pseudo-derivative, rad/s), ``tau_dis`` (DOB, Nm) and ``tau_reac`` (RFOB, Nm:
+    what each arm exerts on its surroundings). A :class:`FollowerController`'s leader row holds
+    the reference (and zero DOB)."""
+
+    _velocity: np.ndarray
+    _dis: np.ndarray
+    _reac: np.ndarray
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self._velocity
+
+    @property
+    def tau_dis(self) -> np.ndarray:
+        return self._dis
+
+    @property
+    def tau_reac(self) -> np.ndarray:
+        return self._reac
+
+
+class BilateralController(_ObserverOutputs):
     """The 1 kHz four-channel law with its observers, for ``n_envs`` leader/follower pairs at once.
 
     ``nominal_inertia`` and ``damping`` are (2, 5) arrays (kg m^2, Nm s/rad): the robot model
@@ -192,14 +230,21 @@ class BilateralController:
         x, y = self._segments(self._x, _X_SEGMENTS), self._segments(self._y, _Y_SEGMENTS)
         obs_shape = (n_envs, 2, 2, N_JOINTS)
         self.velocity_filter = PseudoDerivative(
-            config.per_joint("velocity_cutoff"), config.dt, shape,
-            state=x["lp_v"].reshape(shape), out=y["velocity"].reshape(shape),
-        )  # fmt: skip
+            config.per_joint("velocity_cutoff"),
+            config.dt,
+            shape,
+            state=x["lp_v"].reshape(shape),
+            out=y["velocity"].reshape(shape),
+        )
         cutoffs = np.stack([config.per_joint("dob_cutoff"), config.per_joint("rfob_cutoff")])
         self.observer = TorqueObserver(
-            cutoffs[:, None, :], jn[None], config.dt, obs_shape,
-            state=x["lp_obs"].reshape(obs_shape), out=y["estimate"].reshape(obs_shape),
-        )  # fmt: skip
+            cutoffs[:, None, :],
+            jn[None],
+            config.dt,
+            obs_shape,
+            state=x["lp_obs"].reshape(obs_shape),
+            out=y["estimate"].reshape(obs_shape),
+        )
         self.theta = x["theta"].reshape(shape)  # the encoder angles of this tick (rad)
         self.tau_ref = x["tau"].reshape(shape)  # last command, saturated (Nm): what motors apply
         self._g_in = x["g"].reshape(shape)  # G(theta) (Nm)
@@ -220,6 +265,7 @@ class BilateralController:
         self._views = (self.theta[:, ::-1], v[:, ::-1], v[:, None])
         est = self.observer.estimate
         self._dob, self._reac = est[:, 0], est[:, 1]
+        self._velocity, self._dis = self.velocity_filter.velocity, self._dob
         self._reac_l, self._reac_f = est[:, 1, 0:1], est[:, 1, 1:2]
         self._next_in, self._next_out = x["next"], y["next"]
         self._matrix = self._compile() if compiled else None
@@ -227,36 +273,26 @@ class BilateralController:
     @staticmethod
     def _segments(buffer: np.ndarray, layout: dict[str, tuple[int, int]]) -> dict[str, np.ndarray]:
         views = {name: buffer[:, a:b] for name, (a, b) in layout.items()}
-        views["next"] = buffer[:, : _Y_SEGMENTS["next"][1]]
+        views["next"] = buffer[:, :_N_NEXT]
         return views
 
     def _compile(self) -> np.ndarray:
-        """The tick matrix M (60, 70): run the reference tick once per unit state vector."""
+        """The tick matrix M (_NX, _NY), (60, 70): run the reference tick once per unit state
+        vector."""
         probe = BilateralController(
-            self.config, self.gravity, self.nominal_inertia, self.damping, n_envs=_NX,
+            self.config,
+            self.gravity,
+            self.nominal_inertia,
+            self.damping,
+            n_envs=_NX,
             compiled=False,
-        )  # fmt: skip
+        )
         probe._x[...] = np.eye(_NX)
         probe._linear_tick(probe._g_in)
         matrix = np.empty((_NX, _NY))
-        matrix[:, :40] = probe._x[:, :40]  # the reference updates its state in place
-        matrix[:, 40:] = probe._y[:, 40:]
+        matrix[:, :_N_NEXT] = probe._x[:, :_N_NEXT]  # the reference updates its state in place
+        matrix[:, _N_NEXT:] = probe._y[:, _N_NEXT:]
         return matrix
-
-    @property
-    def velocity(self) -> np.ndarray:
-        """Observer velocity (rad/s), (n_envs, 2, 5)."""
-        return self.velocity_filter.velocity
-
-    @property
-    def tau_dis(self) -> np.ndarray:
-        """DOB estimate (Nm), (n_envs, 2, 5)."""
-        return self._dob
-
-    @property
-    def tau_reac(self) -> np.ndarray:
-        """RFOB reaction torque (Nm), (n_envs, 2, 5): what each arm exerts on its surroundings."""
-        return self._reac
 
     def reset(self, theta: np.ndarray, warm: bool = True) -> None:
         """Start at rest at encoder angles ``theta`` (n_envs, 2, 5).
@@ -328,10 +364,10 @@ class BilateralController:
         tau += self._dob
 
 
-class FollowerController:
+class FollowerController(_ObserverOutputs):
     """The follower's half of the four-channel law, with the leader replaced by a reference.
 
-    When a policy takes the leader's place (paper, "Inference"; DESIGN 4), the predicted leader
+    When a policy takes the leader's place (paper, "Inference"), the predicted leader
     angle, velocity and reaction torque (th*, dth*, tau*) stand in for the leader's encoder,
     pseudo-derivative and RFOB in the follower's law:
 
@@ -369,8 +405,9 @@ class FollowerController:
         self.leader_velocity = self._velocity[:, 0]
         self.leader_torque = self._reac[:, 0]
         fshape = (n_envs, N_JOINTS)
-        self.velocity_filter = PseudoDerivative(config.per_joint("velocity_cutoff"), config.dt,
-                                                fshape, out=self._velocity[:, 1])  # fmt: skip
+        self.velocity_filter = PseudoDerivative(
+            config.per_joint("velocity_cutoff"), config.dt, fshape, out=self._velocity[:, 1]
+        )
         cutoffs = np.stack([config.per_joint("dob_cutoff"), config.per_joint("rfob_cutoff")])
         obs_shape = (n_envs, 2, N_JOINTS)  # axis 1: [DOB, RFOB]
         self.observer = TorqueObserver(cutoffs[None], jn, config.dt, obs_shape)
@@ -380,21 +417,6 @@ class FollowerController:
         self._limit = config.torque_limit
         self._obs_in = np.zeros(obs_shape)
         self._momentum = np.zeros(obs_shape)
-
-    @property
-    def velocity(self) -> np.ndarray:
-        """(n_envs, 2, 5) rad/s: [reference, follower observer velocity]."""
-        return self._velocity
-
-    @property
-    def tau_reac(self) -> np.ndarray:
-        """(n_envs, 2, 5) Nm: [reference torque, follower RFOB]."""
-        return self._reac
-
-    @property
-    def tau_dis(self) -> np.ndarray:
-        """(n_envs, 2, 5) Nm: [0, follower DOB]."""
-        return self._dis
 
     def reset(self, theta: np.ndarray, warm: bool = True) -> None:
         """Follower at rest at ``theta[:, 1]`` (rad); the reference starts there, at rest, with

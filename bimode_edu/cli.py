@@ -22,10 +22,10 @@ def _teleop(args: argparse.Namespace) -> int:
 
     from .bilateral import BilateralConfig
     from .files import check_output_dir, provenance, save_figure, write_json
-    from .plots import plot_force_balance, plot_tracking
     from .robot import load_model
     from .settings import quick_mode
     from .teleop import check_push, free_motion, press
+    from .teleop_plots import plot_force_balance, plot_tracking
     from .viz import recording_scene
 
     check_push(args.push)
@@ -65,8 +65,10 @@ def _teleop(args: argparse.Namespace) -> int:
             **provenance(),
         },
     )
-    print(f"wrote {', '.join([*figures, 'teleop_free.html', 'teleop_press.html', 'metrics.json'])} "
-          f"to {out}/")  # fmt: skip
+    print(
+        f"wrote {', '.join([*figures, 'teleop_free.html', 'teleop_press.html', 'metrics.json'])} "
+        f"to {out}/"
+    )
     return 0
 
 
@@ -74,17 +76,13 @@ def _wipe(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    from .demonstrator import check_directive
     from .episode import run_episode
-    from .files import check_output_dir, provenance, save_figure, write_json
+    from .files import check_output_dir, provenance, write_json
     from .metrics import detect_strokes, physical_feature, temporal_feature
     from .task_plots import plot_episode
-    from .viz import episode_scene
 
-    y_temp = check_directive("y_temp", args.speed)
-    y_phys = check_directive("y_phys", args.force)
+    y_temp, y_phys = args.speed, args.force  # checked by the parser
     out = check_output_dir(args.out)
     start = time.perf_counter()
     ep = run_episode(y_temp, y_phys, args.seed, progress=not args.no_progress)
@@ -107,14 +105,7 @@ def _wipe(args: argparse.Namespace) -> int:
         "wall_s": wall,
         **provenance(),
     }
-    fig = plot_episode(ep)
-    save_figure(fig, out / "episode.png")
-    plt.close(fig)
-    scene = episode_scene(ep)
-    try:
-        scene.save_html(out / "episode.html")
-    finally:
-        scene.close()
+    _save_trial(out / "episode", plot_episode(ep), ep)
     write_json(out / "summary.json", summary)
     print(
         f"{strokes.count} strokes of {summary['temporal_feature_s']:.2f} s, physical feature "
@@ -132,8 +123,13 @@ def _collect(args: argparse.Namespace) -> int:
     if n is None:
         n = 1 if args.quick or quick_mode() else 5
     start = time.perf_counter()
-    manifest = collect(args.out, demos_per_condition=n, seed=args.seed, jobs=args.jobs,
-                       progress=not args.no_progress)  # fmt: skip
+    manifest = collect(
+        args.out,
+        demos_per_condition=n,
+        seed=args.seed,
+        jobs=args.jobs,
+        progress=not args.no_progress,
+    )
     info = json.loads(manifest.read_text())
     lines = json.loads((manifest.parent / "reference.json").read_text())["lines"]
     t, p = lines["temporal"], lines["physical"]
@@ -158,25 +154,40 @@ def _train(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out or f"out/train/{args.config}-{args.preset}-s{args.seed}")
     resume = args.resume
     if (out / "checkpoint.pt").exists() and not resume:
-        raise ValueError(f"{out / 'checkpoint.pt'} exists: pass --resume to continue that run, "
-                         "or choose another --out")  # fmt: skip
+        raise ValueError(
+            f"{out / 'checkpoint.pt'} exists: pass --resume to continue that run, "
+            "or choose another --out"
+        )
     if resume and not (out / "checkpoint.pt").exists():
-        print(f"bimode-edu train: --resume: {out} holds no checkpoint.pt, so nothing to resume; "
-              "training from step 0", file=sys.stderr)  # fmt: skip
+        print(
+            f"bimode-edu train: --resume: {out} holds no checkpoint.pt, so nothing to resume; "
+            "training from step 0",
+            file=sys.stderr,
+        )
         resume = False
-    dataset = args.dataset or ensure_dataset(1 if args.preset == "quick" else 5,
-                                             progress=not args.no_progress)  # fmt: skip
+    dataset = args.dataset or ensure_dataset(
+        1 if args.preset == "quick" else 5, progress=not args.no_progress
+    )
     start = time.perf_counter()
-    path = train(config, dataset, out, seed=args.seed, resume=resume,
-                 progress=not args.no_progress, device=device)  # fmt: skip
+    path = train(
+        config,
+        dataset,
+        out,
+        seed=args.seed,
+        resume=resume,
+        progress=not args.no_progress,
+        device=device,
+    )
     summary = json.loads((out / "losses.json").read_text())
     last = summary["log"][-1]
     val = f", validation loss {last['val_loss']:.3f}" if "val_loss" in last else ""
-    print(f"{config.name} ({config.preset}): {config.steps} steps in "
-          f"{time.perf_counter() - start:.0f} s, training loss {last['train_loss']:.3f}{val}; "
-          f"latent levels recovered (temporal, physical): per sample "
-          f"{summary['latent_accuracy']['per_sample']}, per demonstration "
-          f"{summary['latent_accuracy']['per_demonstration']}; wrote {path}")  # fmt: skip
+    print(
+        f"{config.name} ({config.preset}): {config.steps} steps in "
+        f"{time.perf_counter() - start:.0f} s, training loss {last['train_loss']:.3f}{val}; "
+        f"latent levels recovered (temporal, physical): per sample "
+        f"{summary['latent_accuracy']['per_sample']}, per demonstration "
+        f"{summary['latent_accuracy']['per_demonstration']}; wrote {path}"
+    )
     print(teacher_forced_line(summary["teacher_forced"]))
     return 0
 
@@ -206,21 +217,14 @@ def _rollout(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     from .collect import ensure_dataset
     from .dataset import load_dataset
-    from .demonstrator import check_directive
-    from .evaluation import axis_metrics, dataset_reference
-    from .files import check_output_dir, provenance, save_figure, write_json
+    from .files import check_output_dir, provenance, write_json
     from .model import PolicyConfig
-    from .rollout import TrainedPolicy, rollout_grid, run_rollout, summarise_rollouts
-    from .rollout_plots import nearest_demonstrations, plot_adherence, plot_rollout
+    from .rollout import TrainedPolicy
     from .train import ensure_policy
-    from .viz import episode_scene
 
-    y_temp = check_directive("y_temp", args.speed)
-    y_phys = check_directive("y_phys", args.force)
     out = check_output_dir(args.out)
     if args.checkpoint is not None:  # one that does not load is refused before any work
         path = _existing(args.checkpoint, "--checkpoint")
@@ -231,55 +235,112 @@ def _rollout(args: argparse.Namespace) -> int:
     if args.time_limit is not None:
         options["time_limit"] = args.time_limit
     dataset = load_dataset(args.dataset or ensure_dataset(5, progress=not args.no_progress))
-    demos = dataset.episodes
-    start = time.perf_counter()
-    if args.grid:
-        seeds = range(args.first_seed, args.first_seed + args.seeds)
-        rollouts = rollout_grid(policy, seeds=seeds, fps=0, progress=not args.no_progress,
-                                **options)  # fmt: skip
-        wall = time.perf_counter() - start
-        summary = summarise_rollouts(rollouts)
-        fig = plot_adherence(rollouts, demos)
-        save_figure(fig, out / "adherence.png")
-        plt.close(fig)
-        for r, row in zip(rollouts, summary["rows"], strict=True):
-            row.update(seed=r.seed, success=r.success, wiped=r.wiped_fraction,
-                       safety_stop=r.safety_stop, simulated_s=float(r.time[-1]))  # fmt: skip
-        written = "adherence.png, summary.json"
-        levels = summary["levels"]
-        print(f"TSR {summary['tsr']:.1%} over {summary['n']} rollouts in {wall:.0f} s; stroke "
-              "duration by y_temp: " + ", ".join(f"{v:g}: {s['mean']:.2f} s" for v, s in
-                                                levels["temporal"].items())
-              + "; physical feature by y_phys: " + ", ".join(
-                  f"{v:g}: {s['mean']:.3f} Nm" for v, s in levels["physical"].items()))  # fmt: skip
-        summary["axes"] = axis_metrics(summary["rows"], dataset_reference(dataset))
-        print("; ".join(f"{axis}: MDE {m['mde']:.3f}, slope ratio {m['slope_ratio']:.3f}"
-                        for axis, m in summary["axes"].items()))  # fmt: skip
-    else:
-        r = run_rollout(policy, y_temp, y_phys, args.seed, fps=30, progress=not args.no_progress,
-                        **options)  # fmt: skip
-        wall = time.perf_counter() - start
-        summary = {"y_temp": y_temp, "y_phys": y_phys, "seed": args.seed, **r.features,
-                   "success": r.success, "z_c": r.z_c.tolist(), "wiped_fraction": r.wiped_fraction,
-                   "sweep_contact": r.sweep_contact, "stroke_swings": r.stroke_swings.tolist(),
-                   "safety_stop_s": r.safety_stop, "simulated_s": float(r.time[-1])}  # fmt: skip
-        fig = plot_rollout(r, nearest_demonstrations(demos, y_temp, y_phys))
-        save_figure(fig, out / "rollout.png")
-        plt.close(fig)
-        scene = episode_scene(r)
-        try:
-            scene.save_html(out / "rollout.html")
-        finally:
-            scene.close()
-        written = "rollout.png, rollout.html, summary.json"
-        print(
-            f"{r.features['strokes']} strokes of {r.features['temporal']:.2f} s, physical "
-            f"feature {r.features['physical']:.3f} Nm, success {r.success}, {wall:.1f} s wall"
-        )
-    write_json(out / "summary.json", {**summary, "checkpoint": str(path), **options,
-                                      "wall_s": wall, **provenance()})  # fmt: skip
+    run = _rollout_grid if args.grid else _rollout_one
+    summary, written, wall = run(args, policy, dataset, options, out)
+    write_json(
+        out / "summary.json",
+        {**summary, "checkpoint": str(path), **options, "wall_s": wall, **provenance()},
+    )
     print(f"wrote {written} to {out}/")
     return 0
+
+
+def _save_trial(stem: Path, fig, record) -> None:
+    """A trial's figure as ``STEM.png`` and its 3-D animation as ``STEM.html`` (meshcat)."""
+    import matplotlib.pyplot as plt
+
+    from .files import save_figure
+    from .viz import episode_scene
+
+    save_figure(fig, stem.with_suffix(".png"))
+    plt.close(fig)
+    scene = episode_scene(record)
+    try:
+        scene.save_html(stem.with_suffix(".html"))
+    finally:
+        scene.close()
+
+
+def _rollout_grid(args, policy, dataset, options: dict, out: Path) -> tuple[dict, str, float]:
+    """``rollout --grid``: 9 conditions x --seeds rollouts, the adherence figure, TSR and the
+    axes' MDE and slope ratio printed: (summary, files written, the rollouts' wall time s)."""
+    import matplotlib.pyplot as plt
+
+    from .evaluation import axis_metrics, dataset_reference
+    from .files import save_figure
+    from .rollout import rollout_grid, summarise_rollouts
+    from .rollout_plots import plot_adherence
+
+    start = time.perf_counter()
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    rollouts = rollout_grid(policy, seeds=seeds, fps=0, progress=not args.no_progress, **options)
+    wall = time.perf_counter() - start
+    summary = summarise_rollouts(rollouts)
+    fig = plot_adherence(rollouts, dataset.episodes)
+    save_figure(fig, out / "adherence.png")
+    plt.close(fig)
+    for r, row in zip(rollouts, summary["rows"], strict=True):
+        row.update(
+            seed=r.seed,
+            success=r.success,
+            wiped=r.wiped_fraction,
+            safety_stop=r.safety_stop,
+            simulated_s=float(r.time[-1]),
+        )
+    levels = summary["levels"]
+    print(
+        f"TSR {summary['tsr']:.1%} over {summary['n']} rollouts in {wall:.0f} s; stroke "
+        "duration by y_temp: "
+        + ", ".join(f"{v:g}: {s['mean']:.2f} s" for v, s in levels["temporal"].items())
+        + "; physical feature by y_phys: "
+        + ", ".join(f"{v:g}: {s['mean']:.3f} Nm" for v, s in levels["physical"].items())
+    )
+    summary["axes"] = axis_metrics(summary["rows"], dataset_reference(dataset))
+    print(
+        "; ".join(
+            f"{axis}: MDE {m['mde']:.3f}, slope ratio {m['slope_ratio']:.3f}"
+            for axis, m in summary["axes"].items()
+        )
+    )
+    return summary, "adherence.png, summary.json", wall
+
+
+def _rollout_one(args, policy, dataset, options: dict, out: Path) -> tuple[dict, str, float]:
+    """``rollout``: one rollout at --speed, --force, --seed; its figure beside the nearest
+    condition's demonstrations and its meshcat page: (summary, files written, wall time s)."""
+
+    from .rollout import run_rollout
+    from .rollout_plots import nearest_demonstrations, plot_rollout
+
+    y_temp, y_phys = args.speed, args.force  # checked by the parser
+    start = time.perf_counter()
+    r = run_rollout(
+        policy, y_temp, y_phys, args.seed, fps=30, progress=not args.no_progress, **options
+    )
+    wall = time.perf_counter() - start
+    summary = {
+        "y_temp": y_temp,
+        "y_phys": y_phys,
+        "seed": args.seed,
+        **r.features,
+        "success": r.success,
+        "z_c": r.z_c.tolist(),
+        "wiped_fraction": r.wiped_fraction,
+        "sweep_contact": r.sweep_contact,
+        "stroke_swings": r.stroke_swings.tolist(),
+        "safety_stop_s": r.safety_stop,
+        "simulated_s": float(r.time[-1]),
+    }
+    _save_trial(
+        out / "rollout",
+        plot_rollout(r, nearest_demonstrations(dataset.episodes, y_temp, y_phys)),
+        r,
+    )
+    print(
+        f"{r.features['strokes']} strokes of {r.features['temporal']:.2f} s, physical "
+        f"feature {r.features['physical']:.3f} Nm, success {r.success}, {wall:.1f} s wall"
+    )
+    return summary, "rollout.png, rollout.html, summary.json", wall
 
 
 def _evaluate(args: argparse.Namespace) -> int:
@@ -307,11 +368,15 @@ def _evaluate(args: argparse.Namespace) -> int:
     save_figure(fig, out / "adherence.png")
     plt.close(fig)
     write_json(out / "metrics.json", {**result, **provenance()}, strict=True)
-    lines = [f"TSR {result['successes']}/{result['n']} ({result['three_strokes']} with three "
-             f"strokes) in {result['wall_s']:.0f} s"]  # fmt: skip
+    lines = [
+        f"TSR {result['successes']}/{result['n']} ({result['three_strokes']} with three "
+        f"strokes) in {result['wall_s']:.0f} s"
+    ]
     for axis, m in result["axes"].items():
-        lines.append(f"{axis}: MDE {m['mde']:.3f}, slope ratio {m['slope_ratio']:.3f}, original "
-                     f"MDE {m['mde_original']:.3f}")  # fmt: skip
+        lines.append(
+            f"{axis}: MDE {m['mde']:.3f}, slope ratio {m['slope_ratio']:.3f}, original "
+            f"MDE {m['mde_original']:.3f}"
+        )
     print("; ".join(lines))
     print(teacher_forced_line(result["teacher_forced"]))
     print(f"wrote metrics.json, adherence.png to {out}/")
@@ -328,23 +393,36 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     resolve_device(args.device)
     check_output_dir(args.out)
-    record = reproduce(args.preset, args.seeds, args.out, progress=not args.no_progress,
-                       command="bimode-edu " + " ".join(sys.argv[1:]),
-                       device=args.device, jobs=args.jobs)  # fmt: skip
+    record = reproduce(
+        args.preset,
+        args.seeds,
+        args.out,
+        progress=not args.no_progress,
+        command="bimode-edu " + " ".join(sys.argv[1:]),
+        device=args.device,
+        jobs=args.jobs,
+    )
     stages = record["provenance"]["stages"]
-    print("wall time by stage: " + ", ".join(
-        f"{k} {v['wall_s']:.0f} s ({v['from_cache']}/{v['items']} cached)"
-        for k, v in stages.items()))  # fmt: skip
-    print(f"wrote {len(record['files'])} files to {Path(args.out) / args.preset}/ "
-          f"(table.md, table.json, figures, HTML, provenance.json)")  # fmt: skip
+    print(
+        "wall time by stage: "
+        + ", ".join(
+            f"{k} {v['wall_s']:.0f} s ({v['from_cache']}/{v['items']} cached)"
+            for k, v in stages.items()
+        )
+    )
+    print(
+        f"wrote {len(record['files'])} files to {Path(args.out) / args.preset}/ "
+        f"(table.md, table.json, figures, HTML, provenance.json)"
+    )
     return 0
 
 
 def _bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
-    result = run_benchmarks(steps=args.steps, repeats=args.repeats,
-                            with_rollouts=not args.no_rollouts)  # fmt: skip
+    result = run_benchmarks(
+        steps=args.steps, repeats=args.repeats, with_rollouts=not args.no_rollouts
+    )
     if args.json:
         print(json.dumps(result))
     else:
@@ -398,137 +476,242 @@ def _existing(path: str, what: str) -> Path:
     return Path(path)
 
 
+def _directive(name: str):
+    """An argparse type: a directive (``name`` = y_temp or y_phys) in [0, 1]."""
+    from .directives import check_directive
+
+    def parse(text: str) -> float:
+        try:
+            return check_directive(name, float(text))
+        except ValueError:
+            message = f"{name} = {text}: expected a number in [0, 1]"
+            raise argparse.ArgumentTypeError(message) from None
+
+    return parse
+
+
+def _shared_options() -> dict[str, argparse.ArgumentParser]:
+    """Parent parsers of the options several commands share (argparse ``parents=``)."""
+    from .model import CONFIGURATIONS, PRESETS
+    from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, EXECUTIONS
+
+    progress = argparse.ArgumentParser(add_help=False)
+    progress.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    directive = argparse.ArgumentParser(add_help=False)
+    directive.add_argument(
+        "--speed",
+        type=_directive("y_temp"),
+        default=0.5,
+        help="y_temp in [0, 1] (1 = fast; default 0.5)",
+    )
+    directive.add_argument(
+        "--force",
+        type=_directive("y_phys"),
+        default=0.5,
+        help="y_phys in [0, 1] (1 = strong; default 0.5)",
+    )
+    policy = argparse.ArgumentParser(add_help=False)
+    policy.add_argument(
+        "--config",
+        default="bimode",
+        choices=sorted(CONFIGURATIONS),
+        help="the ablation's configuration (default bimode)",
+    )
+    policy.add_argument(
+        "--preset",
+        default="cpu",
+        choices=list(PRESETS),
+        help="model size: quick (CI), cpu (default, minutes per run) or paper (GPU)",
+    )
+    policy.add_argument(
+        "--device",
+        default="cpu",
+        help="torch device of the training: cpu (default), cuda, cuda:1, mps",
+    )
+    closed_loop = argparse.ArgumentParser(add_help=False)
+    closed_loop.add_argument(
+        "--execution",
+        default=DEFAULT_EXECUTION,
+        choices=EXECUTIONS,
+        help=f"how chunks are played (default {DEFAULT_EXECUTION})",
+    )
+    closed_loop.add_argument(
+        "--ensemble-m",
+        type=float,
+        default=ENSEMBLE_M,
+        help="temporal-ensembling rate m with --execution ensemble "
+        f"(default {ENSEMBLE_M:g}, ACT's)",
+    )
+    closed_loop.add_argument(
+        "--time-limit",
+        type=_seconds,
+        default=None,
+        help="s (default 1.5 x the longest demonstration)",
+    )
+    return {
+        "progress": progress,
+        "directive": directive,
+        "policy": policy,
+        "closed_loop": closed_loop,
+    }
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The ``bimode-edu`` parser: one sub-command per stage of the experiment."""
     parser = _Parser(
         prog="bimode-edu", description="Bi-MoDe rebuilt in simulation (teaching package)."
     )
     parser.add_argument("--version", action="version", version=f"bimode-edu {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    teleop = sub.add_parser(
-        "teleop", help="bilateral teleoperation demo: plots, meshcat HTML and metrics"
+    shared = _shared_options()
+    for name, func, options, parents in _commands():
+        text = " ".join((options.__doc__ or "").split())
+        command = sub.add_parser(name, help=text, parents=[shared[p] for p in parents])
+        command.set_defaults(func=func)
+        options(command)
+    return parser
+
+
+def _commands() -> list[tuple]:
+    """Each sub-command: (name, what it runs, its own options, the shared options it takes); the
+    options function's docstring is the command's help."""
+    return [
+        ("teleop", _teleop, _teleop_options, ("progress",)),
+        ("wipe", _wipe, _wipe_options, ("directive", "progress")),
+        ("collect", _collect, _collect_options, ("progress",)),
+        ("train", _train, _train_options, ("policy", "progress")),
+        ("rollout", _rollout, _rollout_options, ("directive", "closed_loop", "progress")),
+        ("evaluate", _evaluate, _evaluate_options, ("closed_loop", "progress")),
+        ("reproduce", _reproduce, _reproduce_options, ("progress",)),
+        ("bench", _bench, _bench_options, ()),
+    ]
+
+
+def _teleop_options(c: argparse.ArgumentParser) -> None:
+    """bilateral teleoperation demo: plots, meshcat HTML and metrics"""
+    c.add_argument("--out", default="out/teleop", help="output folder (default out/teleop)")
+    c.add_argument("--push", type=float, default=2.0, help="operator's push on the block (N)")
+    c.add_argument("--quick", action="store_true", help="shorter runs (as BIMODE_EDU_QUICK=1)")
+
+
+def _wipe_options(c: argparse.ArgumentParser) -> None:
+    """one wiping demonstration: plot, meshcat HTML and features"""
+    c.add_argument(
+        "--seed", type=_count(0), default=0, help="the operator's variability (default 0)"
     )
-    teleop.add_argument("--out", default="out/teleop", help="output folder (default out/teleop)")
-    teleop.add_argument("--push", type=float, default=2.0, help="operator's push on the block (N)")
-    teleop.add_argument("--quick", action="store_true", help="shorter runs (as BIMODE_EDU_QUICK=1)")
-    teleop.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    teleop.set_defaults(func=_teleop)
-    wipe = sub.add_parser("wipe", help="one wiping demonstration: plot, meshcat HTML and features")
-    wipe.add_argument("--speed", type=float, default=0.5, help="y_temp in [0, 1] (1 = fast)")
-    wipe.add_argument("--force", type=float, default=0.5, help="y_phys in [0, 1] (1 = strong)")
-    wipe.add_argument("--seed", type=_count(0), default=0,
-                      help="the operator's variability (default 0)")  # fmt: skip
-    wipe.add_argument("--out", default="out/wipe", help="output folder (default out/wipe)")
-    wipe.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    wipe.set_defaults(func=_wipe)
-    coll = sub.add_parser(
-        "collect", help="the 45 demonstrations (HDF5 per episode), manifest and reference lines"
+    c.add_argument("--out", default="out/wipe", help="output folder (default out/wipe)")
+
+
+def _collect_options(c: argparse.ArgumentParser) -> None:
+    """the 45 demonstrations (HDF5 per episode), manifest and reference lines"""
+    c.add_argument("--out", default="out/demos", help="dataset folder (default out/demos)")
+    c.add_argument(
+        "--demos-per-condition",
+        type=_count(1),
+        default=None,
+        help="trials per condition (default 5; 1 with --quick)",
     )
-    coll.add_argument("--out", default="out/demos", help="dataset folder (default out/demos)")
-    coll.add_argument("--demos-per-condition", type=_count(1), default=None,
-                      help="trials per condition (default 5; 1 with --quick)")  # fmt: skip
-    coll.add_argument("--seed", type=_count(0), default=0, help="collection seed (default 0)")
-    coll.add_argument("--jobs", type=_count(1), default=None,
-                      help="worker processes (default: cores)")  # fmt: skip
-    coll.add_argument("--quick", action="store_true", help="one trial per condition")
-    coll.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    coll.set_defaults(func=_collect)
-    tr = sub.add_parser("train", help="train one policy configuration on the demonstrations")
-    tr.add_argument("--config", default="bimode",
-                    help="baseline, no-zu, decoder-conditioned or bimode (default)")  # fmt: skip
-    tr.add_argument("--preset", default="cpu", help="quick, cpu (default) or paper")
-    tr.add_argument("--seed", type=_count(0), default=0, help="training seed (default 0)")
-    tr.add_argument("--steps", type=_count(1), default=None, help="override the preset's steps")
-    tr.add_argument("--dataset", default=None, help="dataset folder (default: the cached one)")
-    tr.add_argument(
-        "--out", default=None, help="run folder (default out/train/CONFIG-PRESET-sSEED)"
+    c.add_argument("--seed", type=_count(0), default=0, help="collection seed (default 0)")
+    c.add_argument("--jobs", type=_count(1), default=None, help="worker processes (default: cores)")
+    c.add_argument("--quick", action="store_true", help="one trial per condition")
+
+
+def _train_options(c: argparse.ArgumentParser) -> None:
+    """train one policy configuration on the demonstrations"""
+    c.add_argument("--seed", type=_count(0), default=0, help="training seed (default 0)")
+    c.add_argument("--steps", type=_count(1), default=None, help="override the preset's steps")
+    c.add_argument("--dataset", default=None, help="dataset folder (default: the cached one)")
+    c.add_argument("--out", default=None, help="run folder (default out/train/CONFIG-PRESET-sSEED)")
+    c.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a stopped run in --out (with "
+        "no checkpoint there: a notice, and training starts from step 0)",
     )
-    tr.add_argument("--resume", action="store_true", help="continue a stopped run in --out (with "
-                    "no checkpoint there: a notice, and training starts from step 0)")  # fmt: skip
-    tr.add_argument("--device", default="cpu", help="torch device to train on: cpu (default), "
-                    "cuda, cuda:1, mps")  # fmt: skip
-    tr.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    tr.set_defaults(func=_train)
-    ro = sub.add_parser("rollout", help="closed loop: the trained policy drives the follower")
-    ro.add_argument("--checkpoint", default=None,
-                    help="a finished run (default: the cached cpu-preset Bi-MoDe)")  # fmt: skip
-    ro.add_argument("--speed", type=float, default=0.5, help="y_temp in [0, 1] (1 = fast)")
-    ro.add_argument("--force", type=float, default=0.5, help="y_phys in [0, 1] (1 = strong)")
-    ro.add_argument("--seed", type=_count(0), default=0, help="start-pose draw (default 0)")
-    ro.add_argument("--grid", action="store_true",
-                    help="9 conditions x --seeds rollouts: TSR, features per level")  # fmt: skip
-    ro.add_argument("--seeds", type=_count(1), default=5, help="rollouts per condition with --grid")
-    ro.add_argument("--first-seed", type=_count(0), default=0, help="with --grid: start-pose draws "
-                    "FIRST .. FIRST + SEEDS - 1 (default 0, the evaluation's; choose execution "
-                    "options on others, e.g. 100)")  # fmt: skip
-    _execution_options(ro)
-    ro.add_argument("--time-limit", type=_seconds, default=None,
-                    help="s (default 1.5 x the longest demonstration)")  # fmt: skip
-    ro.add_argument(
+
+
+def _rollout_options(c: argparse.ArgumentParser) -> None:
+    """closed loop: the trained policy drives the follower"""
+    c.add_argument(
+        "--checkpoint", default=None, help="a finished run (default: the cached cpu-preset Bi-MoDe)"
+    )
+    c.add_argument("--seed", type=_count(0), default=0, help="start-pose draw (default 0)")
+    c.add_argument(
+        "--grid",
+        action="store_true",
+        help="9 conditions x --seeds rollouts: TSR, features per level",
+    )
+    c.add_argument("--seeds", type=_count(1), default=5, help="rollouts per condition with --grid")
+    c.add_argument(
+        "--first-seed",
+        type=_count(0),
+        default=0,
+        help="with --grid: start-pose draws "
+        "FIRST .. FIRST + SEEDS - 1 (default 0, the evaluation's; choose execution "
+        "options on others, e.g. 100)",
+    )
+    c.add_argument(
         "--dataset", default=None, help="demonstrations to compare with (default: cached)"
     )
-    ro.add_argument("--out", default="out/rollout", help="output folder (default out/rollout)")
-    ro.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    ro.set_defaults(func=_rollout)
-    ev = sub.add_parser(
-        "evaluate",
-        help="the paper's evaluation of one checkpoint: TSR, MDE and "
-        "slope ratio per axis against the demonstrations' reference lines",
-    )
-    ev.add_argument("--checkpoint", required=True, help="a finished training run (checkpoint.pt)")
-    ev.add_argument(
+    c.add_argument("--out", default="out/rollout", help="output folder (default out/rollout)")
+
+
+def _evaluate_options(c: argparse.ArgumentParser) -> None:
+    """the paper's evaluation of one checkpoint: TSR, MDE and slope ratio per
+    axis against the demonstrations' reference lines"""
+    c.add_argument("--checkpoint", required=True, help="a finished training run (checkpoint.pt)")
+    c.add_argument(
         "--dataset",
         default=None,
         help="its demonstrations (default: found in the cache by its dataset key)",
     )
-    ev.add_argument("--seeds", type=_count(1), default=5, help="rollouts per condition (default 5)")
-    _execution_options(ev)
-    ev.add_argument(
-        "--time-limit", type=_seconds, default=None,
-        help="s (default 1.5 x the longest demonstration)",
-    )
-    ev.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
-    ev.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    ev.set_defaults(func=_evaluate)
-    rep = sub.add_parser(
-        "reproduce",
-        help="the whole experiment: collect, train the 2 x 2 "
-        "ablation, evaluate, write results/PRESET/ (resumable)",
-    )
-    rep.add_argument(
+    c.add_argument("--seeds", type=_count(1), default=5, help="rollouts per condition (default 5)")
+    c.add_argument("--out", default="out/evaluate", help="output folder (default out/evaluate)")
+
+
+def _reproduce_options(c: argparse.ArgumentParser) -> None:
+    """the whole experiment: collect, train the 2 x 2 ablation, evaluate, write
+    results/PRESET/ (resumable)"""
+    from .model import PRESETS
+
+    c.add_argument(
         "--preset",
         default="cpu",
-        choices=("quick", "cpu", "paper"),
+        choices=list(PRESETS),
         help="model size: quick (CI), cpu (default, minutes per run) or paper (GPU)",
     )
-    rep.add_argument("--seeds", type=_count(1), default=1, help="training seeds per configuration")
-    rep.add_argument("--out", default="results", help="results root (default results/)")
-    rep.add_argument("--device", default="cpu", help="torch device of the trainings: cpu "
-                     "(default) or cuda; rollouts and evaluation run on the CPU")  # fmt: skip
-    rep.add_argument("--jobs", type=_count(1), default=None, help="worker processes for the "
-                     "independent trainings and evaluations (default: one per core)")  # fmt: skip
-    rep.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    rep.set_defaults(func=_reproduce)
-    bench = sub.add_parser("bench", help="throughput figures of the simulator and controller")
-    bench.add_argument("--json", action="store_true", help="print one JSON object")
-    bench.add_argument("--steps", type=_count(1), default=4000,
-                       help="ticks per timed run (default 4000)")  # fmt: skip
-    bench.add_argument("--repeats", type=_count(1), default=5,
-                       help="timed runs per figure (median)")  # fmt: skip
-    bench.add_argument("--no-rollouts", action="store_true",
-                       help="skip the closed-loop figures (they need the cpu-preset policy, "
-                       "trained first if it is not cached)")  # fmt: skip
-    bench.set_defaults(func=_bench)
-    return parser
+    c.add_argument("--seeds", type=_count(1), default=1, help="training seeds per configuration")
+    c.add_argument("--out", default="results", help="results root (default results/)")
+    c.add_argument(
+        "--device",
+        default="cpu",
+        help="torch device of the trainings: cpu "
+        "(default) or cuda; rollouts and evaluation run on the CPU",
+    )
+    c.add_argument(
+        "--jobs",
+        type=_count(1),
+        default=None,
+        help="worker processes for the "
+        "independent trainings and evaluations (default: one per core)",
+    )
 
 
-def _execution_options(parser: argparse.ArgumentParser) -> None:
-    from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, EXECUTIONS
-
-    parser.add_argument("--execution", default=DEFAULT_EXECUTION, choices=EXECUTIONS,
-                        help=f"how chunks are played (default {DEFAULT_EXECUTION})")  # fmt: skip
-    parser.add_argument("--ensemble-m", type=float, default=ENSEMBLE_M,
-                        help=f"temporal-ensembling rate m with --execution ensemble (default "
-                        f"{ENSEMBLE_M:g}, ACT's)")  # fmt: skip
+def _bench_options(c: argparse.ArgumentParser) -> None:
+    """throughput of the simulator, controller, training and rollouts"""
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.add_argument(
+        "--steps", type=_count(1), default=4000, help="ticks per timed run (default 4000)"
+    )
+    c.add_argument(
+        "--repeats", type=_count(1), default=5, help="timed runs per measurement (median)"
+    )
+    c.add_argument(
+        "--no-rollouts",
+        action="store_true",
+        help="skip the closed-loop measurements (they need the cpu-preset policy, "
+        "trained first if it is not cached)",
+    )
 
 
 #: What an interrupted command leaves behind, and how to go on.

@@ -31,20 +31,20 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from .artefacts import DATASET_FORMAT, EPISODE_FORMAT, cache_dir
+from .directives import LEVELS, N_CONDITIONS, conditions
 from .files import check_output_dir, provenance, sha256_file, write_json
 from .pool import die_with_parent
 from .settings import bar_disable
 
-MANIFEST_FORMAT = "bimode-edu-dataset/1"
-LEVELS = (0.0, 0.5, 1.0)
-#: Bytes an episode file takes per 1 kHz sample (gzip'd float64; 121-125 measured on the
+#: Bytes an episode file takes per sample (gzip'd float64; 121-125 measured on the
 #: cached datasets), rounded up: the free-space check before a collection starts.
 BYTES_PER_SAMPLE = 130
 
 
 def config_hash() -> str:
     """Hash of everything that shapes a demonstration: controller, operator, task and the MJCF."""
-    from . import demonstrator, storage, whiteboard
+    from . import demonstrator, whiteboard
     from .bilateral import BilateralConfig
     from .robot import asset_path
 
@@ -53,7 +53,7 @@ def config_hash() -> str:
 
     config = asdict(BilateralConfig())
     blob = {
-        "episode_format": storage.FORMAT,
+        "episode_format": EPISODE_FORMAT,
         "controller": {k: _plain(v) for k, v in config.items() if not k.startswith("_")},
         "operator": constants(demonstrator),
         "task": constants(whiteboard),
@@ -96,23 +96,29 @@ class CollectPlan:
     def trials(self) -> list[dict]:
         """Every trial in collection order: condition-major (speed, then force), then repetition."""
         out = []
-        conditions = [(yt, yp) for yt in LEVELS for yp in LEVELS]
-        for c, (yt, yp) in enumerate(conditions):
+        for c, (yt, yp) in enumerate(conditions()):
             for r in range(self.demos_per_condition):
                 i = len(out)
-                out.append({"file": f"episode_{i:03d}.hdf5", "y_temp": yt, "y_phys": yp,
-                            "seed": trial_seed(self.seed, c, r), "condition": c,
-                            "repetition": r})  # fmt: skip
+                out.append(
+                    {
+                        "file": f"episode_{i:03d}.hdf5",
+                        "y_temp": yt,
+                        "y_phys": yp,
+                        "seed": trial_seed(self.seed, c, r),
+                        "condition": c,
+                        "repetition": r,
+                    }
+                )
         return out
 
     def bytes_needed(self, trials: list[dict] | None = None) -> int:
         """About how many bytes the episode files of ``trials`` (default all) take on disk."""
+        from .bilateral import BilateralConfig
         from .demonstrator import plan_trial
-        from .storage import RATE_HZ
 
         trials = self.trials() if trials is None else trials
         seconds = sum(plan_trial(t["y_temp"], t["y_phys"], t["seed"]).duration for t in trials)
-        return int(seconds * RATE_HZ * BYTES_PER_SAMPLE)
+        return int(seconds / BilateralConfig().dt * BYTES_PER_SAMPLE)
 
     def key(self) -> str:
         """The dataset's identity: configuration hash plus this plan (names the cache folder)."""
@@ -121,7 +127,7 @@ class CollectPlan:
                 "config": config_hash(),
                 "n": self.demos_per_condition,
                 "seed": self.seed,
-                "format": MANIFEST_FORMAT,
+                "format": DATASET_FORMAT,
             },
             sort_keys=True,
         )
@@ -137,8 +143,14 @@ def _run_batch(trials: list[dict], out: str, chash: str) -> list[dict]:
     entries = []
     for t, ep in zip(trials, episodes, strict=True):
         path = write_episode(Path(out) / t["file"], ep, chash)
-        entries.append({**t, "samples": len(ep.time), "bytes": path.stat().st_size,
-                        "sha256": sha256_file(path)})  # fmt: skip
+        entries.append(
+            {
+                **t,
+                "samples": len(ep.time),
+                "bytes": path.stat().st_size,
+                "sha256": sha256_file(path),
+            }
+        )
     return entries
 
 
@@ -153,8 +165,11 @@ def _finished(path: Path, trial: dict, chash: str) -> dict | None:
     except EpisodeFileError:
         return None  # half-written by an older version or damaged: redo it
     if (ep.y_temp, ep.y_phys, ep.seed, ep.config_hash) != (
-        trial["y_temp"], trial["y_phys"], trial["seed"], chash
-    ):  # fmt: skip
+        trial["y_temp"],
+        trial["y_phys"],
+        trial["seed"],
+        chash,
+    ):
         return None
     return {
         **trial,
@@ -184,6 +199,43 @@ def collect(
         raise ValueError(f"jobs = {jobs!r}: expected a positive number of worker processes")
     out = Path(out)
     key, chash, trials = plan.key(), config_hash(), plan.trials()
+    _start_folder(out, plan, key, chash, trials)
+    start = time.perf_counter()
+    done = {}
+    for t in trials:
+        entry = _finished(out / t["file"], t, chash)
+        if entry is not None:
+            done[t["file"]] = entry
+    todo = [t for t in trials if t["file"] not in done]
+    batches = [[t for t in todo if t["condition"] == c] for c in range(N_CONDITIONS)]
+    batches = [b for b in batches if b]
+    bar = tqdm(
+        total=len(trials),
+        initial=len(done),
+        disable=bar_disable(progress),
+        unit="demo",
+        desc="collecting",
+    )
+
+    def finished(entries: list[dict]) -> None:
+        for entry in entries:
+            done[entry["file"]] = entry
+        bar.update(len(entries))
+        if report is not None:
+            report(len(done))
+
+    try:
+        _run_batches(batches, out, chash, jobs, finished)
+    finally:
+        bar.close()
+    entries = [done[t["file"]] for t in trials]
+    write_reference(out, entries)
+    return write_json(out / "manifest.json", _manifest(plan, key, chash, entries, start))
+
+
+def _start_folder(out: Path, plan: CollectPlan, key: str, chash: str, trials: list[dict]) -> None:
+    """Make ``out`` ready to collect into: refuse another dataset's folder, drop files a killed
+    worker left half-written, check the free space, and write ``plan.json`` on a first run."""
     plan_path = out / "plan.json"
     old = _read_plan(plan_path) if plan_path.exists() else None
     if old is not None and old.get("dataset_key") != key:
@@ -197,62 +249,57 @@ def collect(
     check_output_dir(out, need_bytes=plan.bytes_needed(todo) + (1 << 20))
     out.mkdir(parents=True, exist_ok=True)
     if old is None:
-        write_json(plan_path, {"dataset_key": key, "config_hash": chash, "trials": trials,
-                               **asdict(plan)})  # fmt: skip
-    start = time.perf_counter()
-    done = {}
-    for t in trials:
-        entry = _finished(out / t["file"], t, chash)
-        if entry is not None:
-            done[t["file"]] = entry
-    todo = [t for t in trials if t["file"] not in done]
-    batches = [[t for t in todo if t["condition"] == c] for c in range(len(LEVELS) ** 2)]
-    batches = [b for b in batches if b]
-    bar = tqdm(total=len(trials), initial=len(done), disable=bar_disable(progress), unit="demo",
-               desc="collecting")  # fmt: skip
+        write_json(
+            plan_path, {"dataset_key": key, "config_hash": chash, "trials": trials, **asdict(plan)}
+        )
+
+
+def _run_batches(
+    batches: list[list[dict]],
+    out: Path,
+    chash: str,
+    jobs: int | None,
+    finished: Callable[[list[dict]], None],
+) -> None:
+    """Simulate and write every batch, in this process (one job) or in a pool of ``jobs``
+    spawned workers; ``finished(entries)`` after each batch. On an error (a worker's, e.g. a
+    full disk) the batches not started are dropped and the error is raised."""
+    if not batches:
+        return
+    jobs = min(jobs or os.cpu_count() or 1, len(batches))
+    if jobs <= 1:
+        for batch in batches:
+            finished(_run_batch(batch, str(out), chash))
+        return
+    pool = ProcessPoolExecutor(
+        jobs, mp_context=get_context("spawn"), initializer=die_with_parent, initargs=(os.getpid(),)
+    )
     try:
-        if batches:
-            jobs = min(jobs or os.cpu_count() or 1, len(batches))
-            if jobs <= 1:
-                for batch in batches:
-                    for entry in _run_batch(batch, str(out), chash):
-                        done[entry["file"]] = entry
-                    bar.update(len(batch))
-                    if report is not None:
-                        report(len(done))
-            else:
-                pool = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
-                                           initializer=die_with_parent,
-                                           initargs=(os.getpid(),))  # fmt: skip
-                try:
-                    futures = [pool.submit(_run_batch, b, str(out), chash) for b in batches]
-                    for future in as_completed(futures):
-                        entries = future.result()  # a worker's error (a full disk) is raised here
-                        for entry in entries:
-                            done[entry["file"]] = entry
-                        bar.update(len(entries))
-                        if report is not None:
-                            report(len(done))
-                finally:  # on an error, the batches not started are dropped
-                    pool.shutdown(wait=True, cancel_futures=True)
+        futures = [pool.submit(_run_batch, b, str(out), chash) for b in batches]
+        for future in as_completed(futures):
+            finished(future.result())
     finally:
-        bar.close()
-    entries = [done[t["file"]] for t in trials]
-    manifest = {
-        "format": MANIFEST_FORMAT,
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _manifest(plan: CollectPlan, key: str, chash: str, entries: list[dict], start: float) -> dict:
+    """``manifest.json``: the collection's identity, every episode file's entry, provenance."""
+    from .bilateral import BilateralConfig
+    from .storage import sampling_rate
+
+    return {
+        "format": DATASET_FORMAT,
         "dataset_key": key,
         "config_hash": chash,
         **asdict(plan),
         "levels": list(LEVELS),
-        "rate_hz": 1000,
+        "rate_hz": sampling_rate(BilateralConfig().dt),  # the episodes' controller
         "episodes": entries,
         "total_bytes": sum(e["bytes"] for e in entries),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "wall_s_this_run": time.perf_counter() - start,
         **provenance(),
     }
-    write_reference(out, entries)
-    return write_json(out / "manifest.json", manifest)
 
 
 def _read_plan(path: Path) -> dict:
@@ -260,8 +307,10 @@ def _read_plan(path: Path) -> dict:
     try:
         plan = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path}: not a readable plan ({err}); it is cut off or damaged: "
-                         "delete it to collect into this folder afresh") from err  # fmt: skip
+        raise ValueError(
+            f"{path}: not a readable plan ({err}); it is cut off or damaged: "
+            "delete it to collect into this folder afresh"
+        ) from err
     if not isinstance(plan, dict):
         raise ValueError(f"{path}: not a collection plan (a JSON object is expected)")
     return plan
@@ -275,19 +324,24 @@ def write_reference(out: Path, entries: list[dict]) -> Path:
     rows = []
     for e in entries:
         ep = read_episode(out / e["file"])
-        rows.append({"file": e["file"], "y_temp": ep.y_temp, "y_phys": ep.y_phys,
-                     "seed": ep.seed, **state_features(ep.time, ep.follower)})  # fmt: skip
+        rows.append(
+            {
+                "file": e["file"],
+                "y_temp": ep.y_temp,
+                "y_phys": ep.y_phys,
+                "seed": ep.seed,
+                **state_features(ep.time, ep.follower),
+            }
+        )
     lines = reference_lines(rows)
-    return write_json(out / "reference.json", {
-        "trials": rows,
-        "lines": {k: v.to_dict() for k, v in lines.items()},
-        "paper": {"temporal": {"R": 4.643}, "physical": {"a": 0.679, "b": 0.024, "R": 0.830}},
-    })  # fmt: skip
-
-
-def cache_root() -> Path:
-    """Where datasets are cached: ``$BIMODE_EDU_CACHE`` or ``~/.cache/bimode-edu``."""
-    return Path(os.environ.get("BIMODE_EDU_CACHE", Path.home() / ".cache" / "bimode-edu"))
+    return write_json(
+        out / "reference.json",
+        {
+            "trials": rows,
+            "lines": {k: v.to_dict() for k, v in lines.items()},
+            "paper": {"temporal": {"R": 4.643}, "physical": {"a": 0.679, "b": 0.024, "R": 0.830}},
+        },
+    )
 
 
 def ensure_dataset(
@@ -300,7 +354,7 @@ def ensure_dataset(
     """The folder of the dataset for this plan, collected (or finished) if not complete yet
     (``report``: as in :func:`collect`)."""
     plan = CollectPlan(demos_per_condition, seed)
-    folder = cache_root() / "datasets" / plan.key()
+    folder = cache_dir("datasets") / plan.key()
     manifest = folder / "manifest.json"
     if not manifest.is_file():
         collect(folder, demos_per_condition, seed, jobs=jobs, progress=progress, report=report)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .collect import MANIFEST_FORMAT
+from .artefacts import DATASET_FORMAT
 from .files import sha256_file
 from .storage import EpisodeData, EpisodeFileError, read_episode
 
@@ -36,7 +36,7 @@ from .storage import EpisodeData, EpisodeFileError, read_episode
 POLICY_RATE_HZ = 100
 FIR_TAPS = 121
 FIR_CUTOFF_HZ = 35.0
-#: Floor of the normalisation std (DESIGN 6): a nearly constant dimension is not blown up.
+#: Floor of the normalisation std: a nearly constant dimension (the gripper) is not blown up.
 STD_FLOOR = 1e-2
 
 
@@ -72,8 +72,11 @@ class Demonstrations:
                     f"val_per_condition = {val_per_condition}: condition {cond} has only "
                     f"{len(idx)} episodes, at least one must stay for training"
                 )
-            held = set(rng.choice(idx, size=val_per_condition, replace=False).tolist()) if (
-                val_per_condition) else set()  # fmt: skip
+            held = (
+                set(rng.choice(idx, size=val_per_condition, replace=False).tolist())
+                if (val_per_condition)
+                else set()
+            )
             train += [i for i in idx if i not in held]
             val += sorted(held)
         return sorted(train), sorted(val)
@@ -84,16 +87,20 @@ def load_dataset(root: str | os.PathLike) -> Demonstrations:
     root = Path(root)
     manifest_path = root / "manifest.json"
     if not manifest_path.is_file():
-        hint = " (plan.json is there: an unfinished collection; run collect again)" if (
-            root / "plan.json").is_file() else ""  # fmt: skip
+        hint = (
+            " (plan.json is there: an unfinished collection; run collect again)"
+            if (root / "plan.json").is_file()
+            else ""
+        )
         raise DatasetError(f"{manifest_path}: no manifest{hint}")
     try:
         manifest = json.loads(manifest_path.read_text())
     except json.JSONDecodeError as err:
         raise DatasetError(f"{manifest_path}: not valid JSON ({err})") from err
-    if manifest.get("format") != MANIFEST_FORMAT:
-        raise DatasetError(f"{manifest_path}: format {manifest.get('format')!r}, "
-                           f"expected {MANIFEST_FORMAT!r}")  # fmt: skip
+    if manifest.get("format") != DATASET_FORMAT:
+        raise DatasetError(
+            f"{manifest_path}: format {manifest.get('format')!r}, expected {DATASET_FORMAT!r}"
+        )
     listed = [e["file"] for e in manifest.get("episodes", [])]
     if not listed:
         raise DatasetError(f"{manifest_path}: lists no episodes")
@@ -107,8 +114,10 @@ def load_dataset(root: str | os.PathLike) -> Demonstrations:
         if not path.is_file():
             raise DatasetError(f"{path}: listed in the manifest but missing")
         if path.stat().st_size != entry["bytes"] or sha256_file(path) != entry["sha256"]:
-            raise DatasetError(f"{path}: size or SHA-256 differs from the manifest (changed or "
-                               "truncated since it was collected)")  # fmt: skip
+            raise DatasetError(
+                f"{path}: size or SHA-256 differs from the manifest (changed or "
+                "truncated since it was collected)"
+            )
         try:
             ep = read_episode(path)
         except EpisodeFileError as err:
@@ -116,18 +125,22 @@ def load_dataset(root: str | os.PathLike) -> Demonstrations:
         if (ep.y_temp, ep.y_phys, ep.seed) != (entry["y_temp"], entry["y_phys"], entry["seed"]):
             raise DatasetError(f"{path}: labels or seed differ from the manifest")
         if ep.config_hash != manifest["config_hash"]:
-            raise DatasetError(f"{path}: configuration {ep.config_hash}, manifest "
-                               f"{manifest['config_hash']}")  # fmt: skip
+            raise DatasetError(
+                f"{path}: configuration {ep.config_hash}, manifest {manifest['config_hash']}"
+            )
         episodes.append(ep)
     return Demonstrations(root, manifest, episodes)
 
 
-def lowpass_taps(rate_hz: float = 1000.0, cutoff_hz: float = FIR_CUTOFF_HZ,
-                 taps: int = FIR_TAPS) -> np.ndarray:  # fmt: skip
+def lowpass_taps(
+    rate_hz: float = 1000.0, cutoff_hz: float = FIR_CUTOFF_HZ, taps: int = FIR_TAPS
+) -> np.ndarray:
     """Hamming-windowed sinc low-pass (unit DC gain), ``taps`` odd so that it is zero-phase."""
     if taps % 2 == 0 or not 0 < cutoff_hz < rate_hz / 2:
-        raise ValueError(f"taps = {taps}, cutoff = {cutoff_hz} Hz: expected odd taps and "
-                         f"0 < cutoff < {rate_hz / 2} Hz")  # fmt: skip
+        raise ValueError(
+            f"taps = {taps}, cutoff = {cutoff_hz} Hz: expected odd taps and "
+            f"0 < cutoff < {rate_hz / 2} Hz"
+        )
     n = np.arange(taps) - (taps - 1) / 2
     h = np.sinc(2 * cutoff_hz / rate_hz * n) * np.hamming(taps)
     return h / h.sum()
@@ -161,11 +174,24 @@ def period_mean(x: np.ndarray, factor: int = 10) -> np.ndarray:
     return (total[idx + factor] - total[idx]) / factor
 
 
+def ticks_per_step(dt: float) -> int:
+    """Control ticks per policy step for a control period of ``dt`` s: 10 at 1 kHz, the policy
+    running at :data:`POLICY_RATE_HZ`."""
+    ratio = 1.0 / (POLICY_RATE_HZ * dt)
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > 1e-6:
+        raise ValueError(
+            f"dt = {dt!r} s: the policy's {POLICY_RATE_HZ} Hz needs a whole number "
+            "of control ticks per step"
+        )
+    return n
+
+
 def at_policy_rate(ep: EpisodeData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(time (T',), follower (T', 15), leader (T', 15)) of one episode at 100 Hz: the follower
     as the policy's input (:func:`period_mean`), the leader as its target (:func:`downsample`)."""
     rate = 1.0 / ep.dt
-    factor = int(round(rate / POLICY_RATE_HZ))
+    factor = ticks_per_step(ep.dt)
     return (
         ep.time[::factor],
         period_mean(ep.follower, factor),
@@ -185,16 +211,19 @@ class Normalizer:
     @classmethod
     def fit(cls, states: list[np.ndarray], actions: list[np.ndarray]) -> Normalizer:
         s, a = np.concatenate(states), np.concatenate(actions)
-        return cls(s.mean(0), np.maximum(s.std(0), STD_FLOOR), a.mean(0),
-                   np.maximum(a.std(0), STD_FLOOR))  # fmt: skip
+        return cls(
+            s.mean(0), np.maximum(s.std(0), STD_FLOOR), a.mean(0), np.maximum(a.std(0), STD_FLOOR)
+        )
 
     def to_dict(self) -> dict[str, list[float]]:
         return {k: np.asarray(v).tolist() for k, v in vars(self).items()}
 
     @classmethod
     def from_dict(cls, d: dict) -> Normalizer:
-        arrays = {k: np.asarray(d[k], dtype=float) for k in
-                  ("state_mean", "state_std", "action_mean", "action_std")}  # fmt: skip
+        arrays = {
+            k: np.asarray(d[k], dtype=float)
+            for k in ("state_mean", "state_std", "action_mean", "action_std")
+        }
         for k, v in arrays.items():
             if v.shape != (15,) or not np.isfinite(v).all():
                 raise ValueError(f"normaliser {k} has shape {v.shape}: expected 15 finite values")
@@ -220,8 +249,9 @@ class ChunkDataset(torch.utils.data.Dataset):
     :meth:`batch` gathers many items at once by tensor indexing (no per-sample Python).
     """
 
-    def __init__(self, demos: Demonstrations, indices: list[int], chunk: int,
-                 normalizer: Normalizer) -> None:  # fmt: skip
+    def __init__(
+        self, demos: Demonstrations, indices: list[int], chunk: int, normalizer: Normalizer
+    ) -> None:
         if chunk < 1:
             raise ValueError(f"chunk = {chunk}: expected a positive number of steps")
         self.chunk, self.normalizer = chunk, normalizer
@@ -250,8 +280,9 @@ class ChunkDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self._state)
 
-    def batch(self, idx: torch.Tensor, device: torch.device | str | None = None
-              ) -> dict[str, torch.Tensor]:  # fmt: skip
+    def batch(
+        self, idx: torch.Tensor, device: torch.device | str | None = None
+    ) -> dict[str, torch.Tensor]:
         """Items ``idx`` (B,): state (B, 15), actions (B, k, 15), pad (B, k), labels (B, 2);
         gathered on the CPU and moved to ``device`` when one is given."""
         idx = torch.as_tensor(idx, dtype=torch.long)

@@ -31,16 +31,15 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
+from .directives import N_STROKES, check_directive
 from .robot import N_JOINTS
-from .whiteboard import HOVER_HEIGHT, STROKE_AMPLITUDE, STROKE_RADIUS, wiping_pose
+from .whiteboard import HOVER_HEIGHT, STROKE_AMPLITUDE, STROKE_RADIUS, initial_pose, wiping_pose
 
 #: Seconds per stroke (out and back) at y_temp = 0 (slow) and 1 (fast).
 STROKE_DURATION_SLOW, STROKE_DURATION_FAST = 6.0, 2.0
 #: Press force (N) at y_phys = 0 and 1: a touch that barely keeps the pad on the board, and a firm
 #: press that uses about a third of the motors' stall torque with gravity (about 1.5 of 4.1 Nm).
 FORCE_WEAK, FORCE_STRONG = 0.3, 4.5
-#: Number of strokes in a trial (the paper's task).
-N_STROKES = 3
 #: Phase durations (s) before and after the strokes.
 REST, LOWER, PRESS_RAMP, SETTLE, HOLD = 0.3, 0.6, 0.4, 0.3, 0.5
 #: Seconds to speed up from (or slow down into) each end of a half stroke, at every pace.
@@ -69,26 +68,14 @@ TREMOR_ANGLE = 0.0015
 TREMOR_FORCE = 0.03
 
 
-def check_directive(name: str, value: object) -> float:
-    """A directive must be a real number in [0, 1]; raise a ValueError naming it otherwise."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} = {value!r}: expected a number in [0, 1]")
-    v = float(value)
-    if not np.isfinite(v) or not 0.0 <= v <= 1.0:
-        raise ValueError(f"{name} = {value!r}: expected a number in [0, 1]")
-    return v
-
-
 def stroke_duration(y_temp: float) -> float:
-    """Nominal seconds per stroke at directive ``y_temp`` (1.0 = fast)."""
-    y = check_directive("y_temp", y_temp)
-    return STROKE_DURATION_SLOW + (STROKE_DURATION_FAST - STROKE_DURATION_SLOW) * y
+    """Nominal seconds per stroke at directive ``y_temp`` in [0, 1] (1.0 = fast)."""
+    return STROKE_DURATION_SLOW + (STROKE_DURATION_FAST - STROKE_DURATION_SLOW) * y_temp
 
 
 def press_force(y_phys: float) -> float:
-    """Nominal press force (N) at directive ``y_phys`` (1.0 = strong)."""
-    y = check_directive("y_phys", y_phys)
-    return FORCE_WEAK + (FORCE_STRONG - FORCE_WEAK) * y
+    """Nominal press force (N) at directive ``y_phys`` in [0, 1] (1.0 = strong)."""
+    return FORCE_WEAK + (FORCE_STRONG - FORCE_WEAK) * y_phys
 
 
 @dataclass(frozen=True)
@@ -157,8 +144,10 @@ class TrialPlan:
         # Press: ramp in after the pad lands, the wander and a tremor ripple on top.
         force_wander = press_wander(self.wander_seed, t)
         ramp, _ = _min_jerk((t - REST - LOWER) / PRESS_RAMP)
-        ripple = sum(np.sin(2 * np.pi * f * t + p + 1.0) for f, p in
-                     zip(self.tremor_freq, self.tremor_phase, strict=True))  # fmt: skip
+        ripple = sum(
+            np.sin(2 * np.pi * f * t + p + 1.0)
+            for f, p in zip(self.tremor_freq, self.tremor_phase, strict=True)
+        )
         wobble = 1.0 + FORCE_WANDER * force_wander + TREMOR_FORCE / len(self.tremor_freq) * ripple
         push = self.force * ramp * wobble
         return q, dq, push
@@ -206,14 +195,24 @@ def _min_jerk(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x**3 * (10 - 15 * x + 6 * x**2), 30 * x**2 * (1 - x) ** 2
 
 
-def plan_trial(y_temp: float, y_phys: float, seed: int) -> TrialPlan:
-    """Draw one trial of the operator at directives (``y_temp``, ``y_phys``) from ``seed``.
+@dataclass(frozen=True)
+class OperatorDraw:
+    """What a seed draws of the person: factors on the nominal pace and press, the sweep and the
+    tremor. Independent of the directives, so that two trials with one seed and different
+    directives differ only by what the directives command."""
 
-    The draws depend on the seed only, not on the directives, so two trials with the same seed
-    and different directives differ only by what the directives command.
-    """
-    y_temp = check_directive("y_temp", y_temp)
-    y_phys = check_directive("y_phys", y_phys)
+    pace: float  # factor on every stroke's duration
+    per_stroke: tuple[float, ...]  # factor on each stroke's duration
+    force: float  # factor on the nominal press
+    amplitude: float  # rad, half-sweep of Joint1
+    radius: float  # m
+    tremor_freq: tuple[float, ...]  # Hz
+    tremor_phase: tuple[float, ...]  # rad
+    wander_seed: int  # draws the press's wander path
+
+
+def draw_operator(seed: int) -> OperatorDraw:
+    """The person of ``seed`` (a non-negative integer)."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed = {seed!r}: expected a non-negative integer")
     rng = np.random.default_rng([int(seed), 0xB1D0])
@@ -223,24 +222,47 @@ def plan_trial(y_temp: float, y_phys: float, seed: int) -> TrialPlan:
 
     pace = factor(PACE_CV)
     per_stroke = factor(STROKE_CV, N_STROKES)
-    force_factor = factor(FORCE_CV)
+    force = factor(FORCE_CV)
     amplitude = STROKE_AMPLITUDE * factor(AMPLITUDE_CV)
     radius = STROKE_RADIUS + RADIUS_SD * float(np.clip(rng.standard_normal(), -3, 3))
     freq = rng.uniform(*TREMOR_BAND, size=3)
     phase = rng.uniform(0, 2 * np.pi, size=3)
-    wander = int(rng.integers(2**31))
-    durations = stroke_duration(y_temp) * pace * per_stroke
+    return OperatorDraw(
+        pace=float(pace),
+        per_stroke=tuple(float(f) for f in per_stroke),
+        force=float(force),
+        amplitude=float(amplitude),
+        radius=float(radius),
+        tremor_freq=tuple(float(f) for f in freq),
+        tremor_phase=tuple(float(p) for p in phase),
+        wander_seed=int(rng.integers(2**31)),
+    )
+
+
+def start_pose(seed: int) -> np.ndarray:
+    """Both arms (2, 5) rad where a trial of ``seed`` starts: Joint1 at -amplitude, the pad
+    hovering above the board (a rollout starts there too)."""
+    return initial_pose(-draw_operator(seed).amplitude)
+
+
+def plan_trial(y_temp: float, y_phys: float, seed: int) -> TrialPlan:
+    """Draw one trial of the operator at directives (``y_temp``, ``y_phys``) from ``seed``
+    (:func:`draw_operator`), and schedule it."""
+    y_temp = check_directive("y_temp", y_temp)
+    y_phys = check_directive("y_phys", y_phys)
+    person = draw_operator(seed)
+    durations = stroke_duration(y_temp) * person.pace * np.asarray(person.per_stroke)
     return TrialPlan(
         y_temp=y_temp,
         y_phys=y_phys,
         seed=int(seed),
         stroke_durations=tuple(float(d) for d in durations),
-        force=float(press_force(y_phys) * force_factor),
-        amplitude=float(amplitude),
-        radius=float(radius),
-        tremor_freq=tuple(float(f) for f in freq),
-        tremor_phase=tuple(float(p) for p in phase),
-        wander_seed=wander,
+        force=float(press_force(y_phys) * person.force),
+        amplitude=person.amplitude,
+        radius=person.radius,
+        tremor_freq=person.tremor_freq,
+        tremor_phase=person.tremor_phase,
+        wander_seed=person.wander_seed,
     )
 
 

@@ -16,16 +16,18 @@ import numpy as np
 
 from .bilateral import BilateralConfig
 from .demonstrator import ScriptedOperator, TrialPlan, plan_trial
+from .directives import LEVELS, grid_trials, speed_batches
 from .robot import joint_limits
-from .sim import BilateralSim, saturation_fraction, saturation_warnings
+from .sim import BilateralSim, Recording, saturation_fraction, saturation_warnings
 from .whiteboard import CONTACT_THRESHOLD, INK_EVERY, SCENE, BoardContact, initial_pose
 
 
-@dataclass
-class Episode:
-    """One trial. Arrays are (T, 2, 5): time, arm (0 leader, 1 follower), joint; unless noted."""
+@dataclass(kw_only=True)
+class TrialRecord:
+    """What one simulated trial recorded. Arrays are (T, 2, 5): time, arm (0 leader, 1 follower),
+    joint; unless noted. :class:`Episode` (a demonstration) and
+    :class:`~bimode_edu.rollout.Rollout` (the policy driving) add what started them."""
 
-    plan: TrialPlan  # directives, seed, the operator's drawn parameters and schedule
     time: np.ndarray  # (T,) s
     theta: np.ndarray  # encoder angle (rad)
     velocity: np.ndarray  # observer velocity (rad/s)
@@ -40,20 +42,6 @@ class Episode:
     ink_frames: np.ndarray  # (F, n_dots) bool, dots still on the board at each frame
     ink_dots: np.ndarray = field(repr=False)  # (n_dots, 3) m
     config: BilateralConfig = field(repr=False, default_factory=BilateralConfig)
-
-    @property
-    def labels(self) -> tuple[float, float]:
-        """(y_temp, y_phys)."""
-        return self.plan.y_temp, self.plan.y_phys
-
-    @property
-    def seed(self) -> int:
-        return self.plan.seed
-
-    @property
-    def stroke_times(self) -> np.ndarray:
-        """The operator's stroke boundaries (4,) s (ground truth; metrics detect their own)."""
-        return self.plan.stroke_times
 
     @property
     def dt(self) -> float:
@@ -93,8 +81,9 @@ class Episode:
     def stroke_contact(self, boundaries: np.ndarray) -> np.ndarray:
         """Share of samples with the pad on the board within each stroke, (n,) for n + 1 bounds."""
         b = np.asarray(boundaries, dtype=float)
-        return np.array([self.in_contact[self.window(lo, hi)].mean() for lo, hi in
-                         itertools.pairwise(b)])  # fmt: skip
+        return np.array(
+            [self.in_contact[self.window(lo, hi)].mean() for lo, hi in itertools.pairwise(b)]
+        )
 
     def saturation_fraction(self) -> float:
         """Share of ticks on which any joint's command sat at the torque limit."""
@@ -104,6 +93,78 @@ class Episode:
     def warnings(self) -> list[str]:
         """What in this trial should not be trusted (a command saturated on most ticks)."""
         return saturation_warnings(self.tau_ref, self.config)
+
+
+@dataclass(kw_only=True)
+class Episode(TrialRecord):
+    """One demonstration: the scripted operator's trial through the bilateral pair."""
+
+    plan: TrialPlan  # directives, seed, the operator's drawn parameters and schedule
+
+    @property
+    def labels(self) -> tuple[float, float]:
+        """(y_temp, y_phys)."""
+        return self.plan.y_temp, self.plan.y_phys
+
+    @property
+    def seed(self) -> int:
+        return self.plan.seed
+
+    @property
+    def stroke_times(self) -> np.ndarray:
+        """The operator's stroke boundaries (4,) s (ground truth; metrics detect their own)."""
+        return self.plan.stroke_times
+
+
+class TaskProbe:
+    """The task's ground truth of a batch, sampled while it runs (pass :meth:`on_tick` and
+    :meth:`on_frame` to :meth:`BilateralSim.run`): the pad's force on the board ``force``
+    (ticks, n, 3) N, the share of ink wiped ``wiped`` (ticks, n), the ink left at each frame."""
+
+    def __init__(self, sim: BilateralSim, n_ticks: int) -> None:
+        self.board = BoardContact(sim)
+        self.ink = self.board.ink
+        self.force = np.zeros((n_ticks, sim.n_envs, 3))
+        self.wiped = np.zeros((n_ticks, sim.n_envs))
+        self.ink_frames: list[np.ndarray] = []
+
+    def on_tick(self, sim: BilateralSim, k: int) -> None:
+        self.board.update(sim, k)
+        self.force[k] = self.board.force_on_board
+        self.wiped[k] = self.ink.fraction_wiped if k % INK_EVERY == 0 else self.wiped[k - 1]
+
+    def on_frame(self, sim: BilateralSim, i: int) -> None:
+        self.ink_frames.append(self.ink.remaining.copy())
+
+
+def split_batch(
+    rec: Recording, probe: TaskProbe, ticks: Sequence[int], frames_until: Sequence[float]
+) -> list[dict]:
+    """One dict of :class:`TrialRecord` fields per environment of a batch: its first
+    ``ticks[e]`` samples and its animation frames taken before ``frames_until[e]`` s (at least
+    the first)."""
+    n_dots = len(probe.ink.dots)
+    inks = np.asarray(probe.ink_frames, dtype=bool).reshape(len(probe.ink_frames), -1, n_dots)
+    out = []
+    for e, (n, until) in enumerate(zip(ticks, frames_until, strict=True)):
+        nf = max(1, int(np.searchsorted(rec.frame_time, until)))
+        out.append(
+            dict(
+                time=rec.time[:n].copy(),
+                **{
+                    key: getattr(rec, key)[:n, e].copy()
+                    for key in ("theta", "velocity", "tau", "tau_ref", "theta_true", "hand")
+                },
+                contact_force=probe.force[:n, e].copy(),
+                wiped=probe.wiped[:n, e].copy(),
+                frames=rec.frames[:nf, e].copy(),
+                frame_time=rec.frame_time[:nf].copy(),
+                ink_frames=inks[:nf, e].copy(),
+                ink_dots=probe.ink.dots,
+                config=rec.config,
+            )
+        )
+    return out
 
 
 def run_episodes(
@@ -121,51 +182,20 @@ def run_episodes(
         raise ValueError("trials is empty: expected at least one (y_temp, y_phys, seed)")
     sim = BilateralSim(n_envs=len(plans), config=config, scene=SCENE)
     sim.reset(np.stack([initial_pose(-p.amplitude) for p in plans]))
-    board = BoardContact(sim)
-    ink = board.ink
     operator = ScriptedOperator(plans, sim.config.dt)
-    n_ticks = operator.n_ticks
-    force = np.zeros((n_ticks, len(plans), 3))
-    wiped = np.zeros((n_ticks, len(plans)))
-    ink_frames: list[np.ndarray] = []
-
-    def probe(sim: BilateralSim, k: int) -> None:
-        board.update(sim, k)
-        force[k] = board.force_on_board
-        wiped[k] = ink.fraction_wiped if k % INK_EVERY == 0 else wiped[k - 1]
-
-    def frame(sim: BilateralSim, i: int) -> None:
-        ink_frames.append(ink.remaining.copy())
-
+    probe = TaskProbe(sim, operator.n_ticks)
     rec = sim.run(
-        n_ticks * sim.config.dt, operator, fps=fps, progress=progress, on_tick=probe,
-        on_frame=frame, desc=f"{len(plans)} trial{'s' * (len(plans) > 1)}",
-    )  # fmt: skip
-    inks = np.asarray(ink_frames, dtype=bool).reshape(len(ink_frames), len(plans), len(ink.dots))
-    episodes = []
-    for e, plan in enumerate(plans):
-        n = int(round(plan.duration / sim.config.dt))
-        nf = int(np.searchsorted(rec.frame_time, plan.duration))
-        episodes.append(
-            Episode(
-                plan=plan,
-                time=rec.time[:n].copy(),
-                theta=rec.theta[:n, e].copy(),
-                velocity=rec.velocity[:n, e].copy(),
-                tau=rec.tau[:n, e].copy(),
-                tau_ref=rec.tau_ref[:n, e].copy(),
-                theta_true=rec.theta_true[:n, e].copy(),
-                hand=rec.hand[:n, e].copy(),
-                contact_force=force[:n, e].copy(),
-                wiped=wiped[:n, e].copy(),
-                frames=rec.frames[:nf, e].copy(),
-                frame_time=rec.frame_time[:nf].copy(),
-                ink_frames=inks[:nf, e].copy(),
-                ink_dots=ink.dots,
-                config=sim.config,
-            )
-        )
-    return episodes
+        operator.n_ticks * sim.config.dt,
+        operator,
+        fps=fps,
+        progress=progress,
+        on_tick=probe.on_tick,
+        on_frame=probe.on_frame,
+        desc=f"{len(plans)} trial{'s' * (len(plans) > 1)}",
+    )
+    ticks = [int(round(p.duration / sim.config.dt)) for p in plans]
+    parts = split_batch(rec, probe, ticks, [p.duration for p in plans])
+    return [Episode(plan=p, **part) for p, part in zip(plans, parts, strict=True)]
 
 
 def run_episode(
@@ -191,17 +221,6 @@ def joint_limit_fraction(episode: Episode, margin: float = 1e-3) -> float:
     return float(np.mean(np.any(near, axis=(1, 2))))
 
 
-#: The paper's directive levels: slow / moderate / fast and weak / moderate / strong.
-LEVELS = (0.0, 0.5, 1.0)
-
-
-def grid_trials(
-    seeds: Sequence[int] = (0,), levels: Sequence[float] = LEVELS
-) -> list[tuple[float, float, int]]:
-    """Every (y_temp, y_phys) pair of ``levels`` with every seed, speed-major order."""
-    return [(yt, yp, int(s)) for yt in levels for yp in levels for s in seeds]
-
-
 def run_grid(
     seeds: Sequence[int] = (0,),
     levels: Sequence[float] = LEVELS,
@@ -209,11 +228,9 @@ def run_grid(
     progress: bool = False,
     config: BilateralConfig | None = None,
 ) -> list[Episode]:
-    """All conditions x seeds, in :func:`grid_trials` order; one batch per speed level (trials in
-    a batch last about as long, so little is simulated past a trial's end)."""
-    trials = grid_trials(seeds, levels)
+    """All conditions x seeds, in :func:`~bimode_edu.directives.grid_trials` order; one batch
+    per speed level (:func:`~bimode_edu.directives.speed_batches`)."""
     episodes: list[Episode] = []
-    for yt in levels:
-        batch = [t for t in trials if t[0] == yt]
+    for batch in speed_batches(grid_trials(seeds, levels)):
         episodes += run_episodes(batch, config=config, fps=fps, progress=progress)
     return episodes

@@ -1,4 +1,4 @@
-"""The paper's evaluation of one trained policy (paper, "Evaluation Metrics"; DESIGN 7).
+"""The paper's evaluation of one trained policy (paper, "Evaluation Metrics").
 
 Nine conditions x five rollouts; per rollout the stroke count, the temporal feature (s per
 stroke) and the physical feature (median Joint2/3 torque per stroke, Nm). Trials are grouped by
@@ -35,14 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .artefacts import EVALUATION_FORMAT, cache_dir
 from .dataset import Demonstrations, Normalizer, at_policy_rate, load_dataset
-from .episode import LEVELS
+from .directives import AXES, LEVELS, speed_batches
 from .fidelity import teacher_forced_report
 from .files import sha256_file, write_json
 from .metrics import Line, compare_lines, fit_line, reference_lines, state_features
 from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, TrainedPolicy, run_rollouts
 
-EVALUATION_FORMAT = "bimode-edu-evaluation/2"
 #: Directive levels never demonstrated, asked for by the unseen-levels study.
 UNSEEN_LEVELS = (0.25, 0.75)
 #: Relative tolerance when a checkpoint's normalisation is compared with one refitted on the
@@ -50,7 +50,6 @@ UNSEEN_LEVELS = (0.25, 0.75)
 NORMALIZER_RTOL = 1e-6
 #: How closely reference.json must agree with the lines refitted from the episodes.
 REFERENCE_ATOL = 1e-9
-AXES = (("temporal", "y_temp", "y_phys", "s"), ("physical", "y_phys", "y_temp", "Nm"))
 
 
 @dataclass(frozen=True)
@@ -153,10 +152,8 @@ def check_checkpoint_matches(state: dict, demos: Demonstrations, name: object = 
 
 def find_dataset(state: dict, name: object = "checkpoint") -> Path:
     """The cached dataset a checkpoint was trained on (found by its dataset key)."""
-    from .collect import cache_root
-
     key = state.get("dataset_key")
-    for manifest in sorted((cache_root() / "datasets").glob("*/manifest.json")):
+    for manifest in sorted(cache_dir("datasets").glob("*/manifest.json")):
         try:
             if json.loads(manifest.read_text()).get("dataset_key") == key:
                 return manifest.parent
@@ -164,7 +161,7 @@ def find_dataset(state: dict, name: object = "checkpoint") -> Path:
             continue
     raise ValueError(
         f"{name}: its dataset {key!r} is not in the cache "
-        f"({cache_root() / 'datasets'}); pass the dataset folder (--dataset)"
+        f"({cache_dir('datasets')}); pass the dataset folder (--dataset)"
     )
 
 
@@ -264,19 +261,15 @@ def rollout_rows(
     """Rollouts of ``trials`` (y_temp, y_phys, seed), batched as ``settings.batch`` says; per
     trial its directives, seed, features and outcome, batch by batch in the order of ``trials``."""
     rows = []
-    groups = (
-        [list(trials)]
-        if settings.batch == "all"
-        else [[t for t in trials if t[0] == yt] for yt in sorted({t[0] for t in trials})]
-    )
+    groups = [list(trials)] if settings.batch == "all" else speed_batches(trials)
     for batch in groups:
         for r in run_rollouts(
             policy, batch, fps=0, progress=progress, **settings.rollout_options()
         ):
             rows.append(
                 {
-                    "y_temp": r.plan.y_temp,
-                    "y_phys": r.plan.y_phys,
+                    "y_temp": r.y_temp,
+                    "y_phys": r.y_phys,
                     "seed": r.seed,
                     **r.features,
                     "success": r.success,
@@ -430,10 +423,8 @@ def evaluation_path(
     kind: str,
 ) -> Path:
     """Where the cache keeps an evaluation of ``kind`` ("grid", "unseen")."""
-    from .collect import cache_root
-
     key = evaluation_key(checkpoint, dataset, settings, kind)
-    return cache_root() / "evaluations" / f"{key}-{kind}.json"
+    return cache_dir("evaluations") / f"{key}-{kind}.json"
 
 
 def _cached(path: Path, compute) -> dict:

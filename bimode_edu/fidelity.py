@@ -30,7 +30,7 @@ import numpy as np
 
 from .dataset import POLICY_RATE_HZ, Demonstrations, at_policy_rate
 from .demonstrator import PRESS_RAMP, SETTLE
-from .episode import LEVELS
+from .directives import LEVELS
 from .robot import N_JOINTS
 
 #: Horizons (s after the state) of the displacement ratios.

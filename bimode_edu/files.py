@@ -81,8 +81,12 @@ class DiskFullError(OSError):
     def writing(cls, path: str | os.PathLike, size: int) -> DiskFullError:
         free = _free_bytes(Path(path).parent)
         where = f" ({free / 1e6:.1f} MB free there)" if free is not None else ""
-        return cls(errno.ENOSPC, f"the disk is full: {size / 1e6:.1f} MB could not be written"
-                   f"{where}; nothing of the file was kept", str(path))  # fmt: skip
+        return cls(
+            errno.ENOSPC,
+            f"the disk is full: {size / 1e6:.1f} MB could not be written"
+            f"{where}; nothing of the file was kept",
+            str(path),
+        )
 
 
 class OutputLocationError(ValueError):
@@ -105,14 +109,17 @@ def check_output_dir(path: str | os.PathLike, what: str = "--out", need_bytes: i
     and ACLs all answer truthfully)."""
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise OutputLocationError(f"{what} {path}: exists and is not a folder; expected a folder "
-                                  "(existing or to be created)")  # fmt: skip
+        raise OutputLocationError(
+            f"{what} {path}: exists and is not a folder; expected a folder "
+            "(existing or to be created)"
+        )
     base = path
     while not base.exists():
         base = base.parent
     if not base.is_dir():
-        raise OutputLocationError(f"{what} {path}: {base} is a file, so the folder cannot be "
-                                  "created")  # fmt: skip
+        raise OutputLocationError(
+            f"{what} {path}: {base} is a file, so the folder cannot be created"
+        )
     try:
         fd, probe = tempfile.mkstemp(dir=base, prefix=".bimode-edu-probe-")
         os.close(fd)
@@ -154,8 +161,10 @@ def write_json(path: str | os.PathLike, obj: Any, strict: bool = False) -> Path:
     is standard JSON (for browsers and other languages) rather than Python's extension."""
     if strict:
         obj = json.loads(json.dumps(obj, default=_jsonable), parse_constant=lambda _: None)
-    return atomic_write(path, json.dumps(obj, indent=2, sort_keys=False, default=_jsonable,
-                                         allow_nan=not strict) + "\n")  # fmt: skip
+    return atomic_write(
+        path,
+        json.dumps(obj, indent=2, sort_keys=False, default=_jsonable, allow_nan=not strict) + "\n",
+    )
 
 
 def _jsonable(obj: Any) -> Any:

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Default number of strokes in a trial (the paper's task).
-N_STROKES = 3
+from .directives import AXES, N_STROKES
+
 #: Hysteresis of the crossing detector, as a fraction of the swing's half-range.
 HYSTERESIS = 0.25
 #: A swing smaller than this (rad, half-range) is not a stroke at all.
@@ -202,8 +202,14 @@ class Line:
         return self.slope * np.asarray(x) + self.intercept
 
     def to_dict(self) -> dict:
-        return {"a": self.slope, "b": self.intercept, "R": self.spread, "levels": list(self.levels),
-                "means": list(self.means), "n": list(self.n)}  # fmt: skip
+        return {
+            "a": self.slope,
+            "b": self.intercept,
+            "R": self.spread,
+            "levels": list(self.levels),
+            "means": list(self.means),
+            "n": list(self.n),
+        }
 
 
 def fit_line(levels: np.ndarray, features: np.ndarray) -> Line:
@@ -284,22 +290,24 @@ def compare_lines(reference: Line, evaluated: Line) -> dict[str, float]:
     }
 
 
-def task_success(stroke_counts, n: int = N_STROKES) -> np.ndarray:
-    """Per trial: were all ``n`` strokes completed? (The paper's success criterion.)"""
+def strokes_completed(stroke_counts, n: int = N_STROKES) -> np.ndarray:
+    """Per trial: did the detector find all ``n`` strokes? Necessary for a success, not enough:
+    the TSR also asks for full swings and the pad kept on the board
+    (:attr:`~bimode_edu.rollout.Rollout.success`)."""
     return np.asarray(stroke_counts) >= n
 
 
-def task_success_rate(stroke_counts, n: int = N_STROKES) -> float:
-    """TSR: the share of trials that completed all ``n`` strokes."""
+def stroke_completion_rate(stroke_counts, n: int = N_STROKES) -> float:
+    """The share of trials in which all ``n`` strokes were found (an upper bound of the TSR)."""
     counts = np.asarray(stroke_counts)
     if counts.size == 0:
-        raise ValueError("no trials: the success rate is undefined")
-    return float(np.mean(task_success(counts, n)))
+        raise ValueError("no trials: the completion rate is undefined")
+    return float(np.mean(strokes_completed(counts, n)))
 
 
 def reference_lines(rows: list[dict]) -> dict[str, Line]:
     """The two lines of a set of trials: temporal by y_temp, physical by y_phys (other pooled)."""
     lines = {}
-    for feature, label in (("temporal", "y_temp"), ("physical", "y_phys")):
+    for feature, label, _, _ in AXES:
         lines[feature] = fit_line([r[label] for r in rows], [r[feature] for r in rows])
     return lines

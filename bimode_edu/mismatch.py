@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from .dataset import ChunkDataset, load_dataset
+from .directives import commands_at_levels
 from .train import load_policy
 
 
@@ -23,8 +24,9 @@ def _l1(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> float:
 
 
 @torch.no_grad()
-def zu_mismatch(checkpoint: str | os.PathLike, dataset: str | os.PathLike,
-                samples: int = 2048, seed: int = 0) -> dict:  # fmt: skip
+def zu_mismatch(
+    checkpoint: str | os.PathLike, dataset: str | os.PathLike, samples: int = 2048, seed: int = 0
+) -> dict:
     """Decode ``samples`` training samples (B, k, 15) with z_u as in training and at inference.
 
     Returns, in normalised action units (std of each dimension): ``l1_training`` (z sampled
@@ -47,8 +49,7 @@ def zu_mismatch(checkpoint: str | os.PathLike, dataset: str | os.PathLike,
     mu_c, mu_u = mu[:, : c.latent_c], mu[:, c.latent_c :]
     zeros = torch.zeros_like(mu_u)
     commands = torch.as_tensor(np.asarray(state["latent_commands"]), dtype=torch.float32)
-    level = torch.round(b["labels"] * 2).long()  # (B, 2): levels 0, 0.5, 1 -> 0, 1, 2
-    z_cmd = torch.stack([commands[s, level[:, s]] for s in range(c.latent_c)], dim=1)
+    z_cmd = commands_at_levels(commands, b["labels"])  # (B, S)
     valid = (~b["pad"]).unsqueeze(-1).float()
     trained = model.decode(b["state"], z[:, : c.latent_c], z[:, c.latent_c :])
     sampled_u = model.decode(b["state"], mu_c, z[:, c.latent_c :])

@@ -1,5 +1,5 @@
 """The Bi-MoDe policy: a CVAE action-chunking Transformer whose constrained latent z_c also
-modulates every decoder layer through adaLN-Zero (paper, "Learning Model"; DESIGN 6).
+modulates every decoder layer through adaLN-Zero (paper, "Learning Model").
 
 Shapes: B batch, k chunk, D model width; states and actions are 15-dimensional (angle, velocity,
 torque of 5 joints), normalised.
@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
+from typing import NamedTuple
 
 import torch
 import torch.nn.functional as F
@@ -150,8 +151,13 @@ class PolicyConfig:
         if preset not in PRESETS:
             raise ValueError(f"preset {preset!r}: expected one of {sorted(PRESETS)}")
         conditioning, use_zu = CONFIGURATIONS[name]
-        return cls(decoder_conditioning=conditioning, use_zu=use_zu, name=name, preset=preset,
-                   **{**PRESETS[preset], **overrides})  # fmt: skip
+        return cls(
+            decoder_conditioning=conditioning,
+            use_zu=use_zu,
+            name=name,
+            preset=preset,
+            **{**PRESETS[preset], **overrides},
+        )
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -165,6 +171,31 @@ class PolicyConfig:
         if unknown:
             raise ValueError(f"unknown policy config fields {sorted(unknown)}")
         return cls(**d)
+
+
+class Modulation(NamedTuple):
+    """adaLN-Zero's conditioning of one decoder sub-layer, each (B, D): the norm's output is
+    scaled and shifted, the sub-layer's residual branch multiplied by its gate (DiT's names)."""
+
+    shift: torch.Tensor
+    scale: torch.Tensor
+    gate: torch.Tensor
+
+
+#: The decoder sub-layers adaLN-Zero conditions, in the order of their rows of the modulation.
+MODULATED_SUBLAYERS = ("self_attention", "cross_attention", "ffn")
+#: Modulation vectors per decoder layer: (shift, scale, gate) x 3 sub-layers = 9.
+MODULATION_ROWS = len(Modulation._fields) * len(MODULATED_SUBLAYERS)
+
+
+def split_modulation(mod: torch.Tensor) -> list[Modulation]:
+    """One decoder layer's modulation (B, 9, D) -> a :class:`Modulation` per sub-layer of
+    :data:`MODULATED_SUBLAYERS`: rows 3 i, 3 i + 1, 3 i + 2 are shift, scale and gate."""
+    rows = len(Modulation._fields)
+    return [
+        Modulation(*mod[:, rows * i : rows * (i + 1)].unbind(1))
+        for i in range(len(MODULATED_SUBLAYERS))
+    ]
 
 
 def modulate(x: torch.Tensor, shift: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
@@ -198,8 +229,9 @@ class Attention(nn.Module):
             return x.view(b, x.shape[1], self.heads, d // self.heads).transpose(1, 2)
 
         mask = None if pad is None else ~pad[:, None, None, :]  # True = may attend
-        y = F.scaled_dot_product_attention(split(self.q(q)), split(self.k(k)), split(self.v(v)),
-                                           attn_mask=mask)  # fmt: skip
+        y = F.scaled_dot_product_attention(
+            split(self.q(q)), split(self.k(k)), split(self.v(v)), attn_mask=mask
+        )
         return self.out(y.transpose(1, 2).reshape(b, sq, d))
 
 
@@ -239,15 +271,16 @@ class DecoderLayer(nn.Module):
         return (1 + alpha if self.one_plus else alpha)[:, None]
 
     def forward(self, h, query_pos, memory, memory_pos, mod):
-        # mod: (B, 9, D) = shift, scale, gate for self-attention, cross-attention, FFN.
-        x = modulate(self.norms[0](h), mod[:, 0], mod[:, 1])
+        """h (B, k, D) -> (B, k, D); ``mod`` (B, 9, D): :func:`split_modulation`'s layout."""
+        sa, ca, ffn = split_modulation(mod)
+        x = modulate(self.norms[0](h), sa.shift, sa.scale)
         q = x + query_pos
-        h = h + self._gate(mod[:, 2]) * self.drop(self.self_attn(q, q, x))
-        x = modulate(self.norms[1](h), mod[:, 3], mod[:, 4])  # the queries only are modulated
+        h = h + self._gate(sa.gate) * self.drop(self.self_attn(q, q, x))
+        x = modulate(self.norms[1](h), ca.shift, ca.scale)  # the queries only are modulated
         attn = self.cross_attn(x + query_pos, memory + memory_pos, memory)
-        h = h + self._gate(mod[:, 5]) * self.drop(attn)
-        x = modulate(self.norms[2](h), mod[:, 6], mod[:, 7])
-        return h + self._gate(mod[:, 8]) * self.drop(self.mlp(x))
+        h = h + self._gate(ca.gate) * self.drop(attn)
+        x = modulate(self.norms[2](h), ffn.shift, ffn.scale)
+        return h + self._gate(ffn.gate) * self.drop(self.mlp(x))
 
 
 class ModifierHead(nn.Module):
@@ -298,9 +331,13 @@ class BiModePolicy(nn.Module):
         )
         self.dec_norm = nn.LayerNorm(d)
         self.action_head = nn.Linear(d, c.action_dim)
-        # adaLN-Zero: one MLP from z_c to 9 vectors per decoder layer.
+        # adaLN-Zero: one MLP from z_c to MODULATION_ROWS (9) vectors per decoder layer.
         self.adaln = (
-            nn.Sequential(nn.Linear(c.latent_c, d), nn.SiLU(), nn.Linear(d, c.dec_layers * 9 * d))
+            nn.Sequential(
+                nn.Linear(c.latent_c, d),
+                nn.SiLU(),
+                nn.Linear(d, c.dec_layers * MODULATION_ROWS * d),
+            )
             if c.decoder_conditioning
             else None
         )
@@ -332,7 +369,7 @@ class BiModePolicy(nn.Module):
                 self.cvae_action(actions),
             ],
             dim=1,
-        )  # fmt: skip  (B, k + 2, D)
+        )  # (B, k + 2, D)
         mask = None
         if pad is not None:
             mask = torch.cat([torch.zeros(b, 2, dtype=torch.bool, device=pad.device), pad], dim=1)
@@ -343,11 +380,12 @@ class BiModePolicy(nn.Module):
         return mu, logvar
 
     def modulation(self, z_c):
-        """(B, dec_layers, 9, D) shift/scale/gate per sub-layer; zeros without adaLN."""
+        """(B, dec_layers, 9, D): shift, scale, gate of each modulated sub-layer
+        (:func:`split_modulation`); zeros without adaLN."""
         b, c = z_c.shape[0], self.config
         if self.adaln is None or not self.modulation_enabled:
-            return torch.zeros(b, c.dec_layers, 9, c.d_model, device=z_c.device)
-        return self.adaln(z_c).view(b, c.dec_layers, 9, c.d_model)
+            return torch.zeros(b, c.dec_layers, MODULATION_ROWS, c.d_model, device=z_c.device)
+        return self.adaln(z_c).view(b, c.dec_layers, MODULATION_ROWS, c.d_model)
 
     def decode(self, state, z_c, z_u=None, return_hidden: bool = False):
         """Main encoder + decoder: state (B, 15), z_c (B, S), z_u (B, U) -> actions (B, k, 15)."""
@@ -381,8 +419,12 @@ class BiModePolicy(nn.Module):
         mu, logvar = self.encode_posterior(state, actions, pad)
         z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if self.training else mu
         z_c, z_u = z[:, : self.config.latent_c], z[:, self.config.latent_c :]
-        return {"actions": self.decode(state, z_c, z_u), "mu": mu, "logvar": logvar,
-                "logits": self.modifier_logits(z_c)}  # fmt: skip
+        return {
+            "actions": self.decode(state, z_c, z_u),
+            "mu": mu,
+            "logvar": logvar,
+            "logits": self.modifier_logits(z_c),
+        }
 
     @torch.no_grad()
     def act(self, state, z_c):

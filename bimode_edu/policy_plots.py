@@ -6,7 +6,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from .task_plots import FORCE_NAMES, SPEED_NAMES, level_colour
+from .directives import FORCE_NAMES, LEVELS, SPEED_NAMES, level_index
+from .plots import level_colour
 
 
 def plot_losses(log: list[dict]):
@@ -36,12 +37,13 @@ def plot_latents(model, data, commands: torch.Tensor, max_points: int = 3000):
     mu, _ = model.encode_posterior(b["state"], b["actions"], b["pad"])
     z, labels = mu[:, :2].numpy(), b["labels"].numpy()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
-    for s, (ax, names, axis) in enumerate(zip(axes[:2], (SPEED_NAMES, FORCE_NAMES),
-                                              ("temporal", "physical"), strict=True)):  # fmt: skip
-        for level in (0.0, 0.5, 1.0):
+    for s, (ax, names, axis) in enumerate(
+        zip(axes[:2], (SPEED_NAMES, FORCE_NAMES), ("temporal", "physical"), strict=True)
+    ):
+        for level in LEVELS:
             sel = np.isclose(labels[:, s], level)
             ax.hist(z[sel, s], bins=40, alpha=0.55, color=level_colour(level), label=names[level])
-            ax.axvline(float(commands[s, int(level * 2)]), color=level_colour(level), ls="--")
+            ax.axvline(float(commands[s, level_index(level)]), color=level_colour(level), ls="--")
         ax.set_title(f"z_c,{s} by {axis} label (dashed: median = command)", fontsize=9)
         ax.set_xlabel(f"z_c,{s}")
         ax.legend(fontsize=7)

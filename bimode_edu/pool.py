@@ -91,8 +91,9 @@ def run_jobs(jobs: Sequence[Job], workers: int, bar=None, name: str = "jobs") ->
     if bar is not None:
         for job in jobs:
             if 0 < job.done < job.size:  # a stopped training: say where it picks up, even in a log
-                bar.write(f"{name}: resuming {job.key} from {job.done} / {job.size}",
-                          file=sys.stderr)  # fmt: skip
+                bar.write(
+                    f"{name}: resuming {job.key} from {job.done} / {job.size}", file=sys.stderr
+                )
     if workers == 1 or len(jobs) <= 1:
         results = {}
         with torch_threads():
@@ -119,11 +120,15 @@ def _run_in_pool(jobs, workers, state, progress, running) -> dict[str, Any]:
     # a multiprocessing.Queue: its semaphores would outlive workers stopped by Ctrl-C. Messages
     # are a few dozen bytes, so each send is one atomic write even with several writers.)
     reader, writer = context.Pipe(duplex=False)
-    pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context,
-                               initializer=_init_worker,
-                               initargs=(writer, os.getpid()))  # fmt: skip
-    futures: dict[Future, str] = {pool.submit(_call, job.fn, job.args, job.key): job.key
-                                  for job in jobs}  # fmt: skip
+    pool = ProcessPoolExecutor(
+        min(workers, len(jobs)),
+        mp_context=context,
+        initializer=_init_worker,
+        initargs=(writer, os.getpid()),
+    )
+    futures: dict[Future, str] = {
+        pool.submit(_call, job.fn, job.args, job.key): job.key for job in jobs
+    }
     results = {}
     pending = set(futures)
     try:

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from .collect import CollectPlan, cache_root, ensure_dataset
+from .artefacts import SHOWCASE_FORMAT, cache_dir
+from .collect import CollectPlan, ensure_dataset
 from .dataset import load_dataset
 from .evaluation import (
     EvaluationSettings,
@@ -40,7 +41,7 @@ from .evaluation import (
 from .files import atomic_write, file_lock, provenance, save_figure, write_json
 from .model import PRESETS, PolicyConfig
 from .pool import THREADS, Job, default_workers, run_jobs
-from .results import LABELS, markdown, table, unseen_markdown
+from .results import DISPLAY_NAMES, markdown, table, unseen_markdown
 from .settings import bar_disable
 from .train import ensure_policy, finished, load_checkpoint, policy_dir, resolve_device
 
@@ -63,13 +64,12 @@ DEMOS_PER_CONDITION = {"quick": 1, "cpu": 5, "paper": 5}
 #: The showcase rollouts: the three speed directives at moderate force (angle profiles) and the
 #: three force directives at moderate speed (torque profiles, and one meshcat HTML each).
 SHOWCASE = ((0.0, 0.5), (1.0, 0.5), (0.5, 0.0), (0.5, 0.5), (0.5, 1.0))
-SHOWCASE_FORMAT = "bimode-edu-showcase/2"
 #: Animation frames per second of the showcase's meshcat HTML (each file grows with it).
 SHOWCASE_FPS = 15.0
 
 
 @dataclass(frozen=True)
-class Plan:
+class Experiment:
     """What one reproduction runs: the size preset, the training seeds 0 .. seeds - 1, the
     device the trainings run on (rollouts and evaluation always run on the CPU, beside MuJoCo)
     and how many worker processes share the independent trainings and evaluations."""
@@ -101,7 +101,7 @@ class Plan:
     @property
     def runs(self) -> list[tuple[str, int]]:
         """(configuration, training seed), in the paper's table order, seed-major."""
-        return [(name, s) for s in range(self.seeds) for name in LABELS]
+        return [(name, s) for s in range(self.seeds) for name in DISPLAY_NAMES]
 
 
 def _machine() -> dict:
@@ -125,13 +125,21 @@ class _Stages:
     def __init__(self) -> None:
         self.record: dict[str, dict] = {}
 
-    def start(self, name: str, items: int, progress: bool, total: int | None = None,
-              unit: str = "item", desc: str | None = None):  # fmt: skip
+    def start(
+        self,
+        name: str,
+        items: int,
+        progress: bool,
+        total: int | None = None,
+        unit: str = "item",
+        desc: str | None = None,
+    ):
         """A stage of ``items`` products; its bar counts ``total`` units (default: the items)."""
         self.record[name] = {"wall_s": 0.0, "items": items, "from_cache": 0, "compute_s": 0.0}
         self._t = time.perf_counter()
-        return tqdm(total=total or items, desc=desc or name, unit=unit,
-                    disable=bar_disable(progress))  # fmt: skip
+        return tqdm(
+            total=total or items, desc=desc or name, unit=unit, disable=bar_disable(progress)
+        )
 
     def item(self, name: str, compute_s: float, cached: bool) -> None:
         r = self.record[name]
@@ -150,7 +158,7 @@ def _showcase(checkpoint: Path, dataset: Path, settings: EvaluationSettings, pro
 
     kind = json.dumps([SHOWCASE_FORMAT, SHOWCASE_FPS, SHOWCASE])
     key = evaluation_key(checkpoint, dataset, settings, kind)
-    folder = cache_root() / "evaluations" / f"{key}-showcase"
+    folder = cache_dir("evaluations") / f"{key}-showcase"
     done = folder / "showcase.json"
     if done.is_file():
         return json.loads(done.read_text()), folder, True
@@ -224,7 +232,7 @@ def _showcase_job(checkpoint: str, dataset: str, settings: EvaluationSettings, r
 
 
 def _smooth_torque(r) -> np.ndarray:
-    from .task_plots import smooth
+    from .plots import smooth
 
     return smooth(r.tau[:, 1, 1:3], r.dt)
 
@@ -259,31 +267,54 @@ def reproduce(
     """Run (or resume) the whole experiment and write ``out/<preset>/``; returns the record
     written as ``table.json`` with the paths of every artefact under ``"files"``. Two runs of
     one preset at once take turns (a lock in the cache); the second reuses the first's work."""
-    plan = Plan(preset, seeds, device, jobs)
-    with file_lock(cache_root() / "locks" / f"reproduce-{preset}.lock"):
+    plan = Experiment(preset, seeds, device, jobs)
+    with file_lock(cache_dir("locks") / f"reproduce-{preset}.lock"):
         return _run(plan, Path(out), progress, command)
 
 
-def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
-    """:func:`reproduce`'s stages, under its lock."""
+def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> dict:
+    """:func:`reproduce`'s stages, under its lock, each timed into ``provenance.json``."""
     code = _git_state()  # the code that runs, before the run writes results into a checkout
-    import matplotlib.pyplot as plt
-
-    from .results_plots import (
-        plot_adherence_grid,
-        plot_interference,
-        plot_profiles,
-        plot_seed_spread,
-        plot_unseen,
-    )
-
-    preset = plan.preset
-    settings = plan.settings
-    folder = out / preset
     stages = _Stages()
     started = time.perf_counter()
+    dataset, demos = _dataset_stage(plan, stages, progress)
+    checkpoints = _train_stage(plan, dataset, stages, progress)
+    evaluations = _evaluate_stage(plan, dataset, checkpoints, stages, progress)
+    unseen, show, show_dir = _unseen_stage(
+        plan, dataset, checkpoints, evaluations, stages, progress
+    )
+    bar = stages.start("report", 1, progress)
+    record, files = _report(plan, demos, evaluations, unseen, show, show_dir, out / plan.preset)
+    stages.finish("report", bar)
+    prov = {
+        **code,
+        "command": command or " ".join(sys.argv),
+        "preset": plan.preset,
+        "training_seeds": list(range(plan.seeds)),
+        "training_device": str(plan.device),
+        "workers": plan.workers,
+        "torch_threads_per_job": THREADS,
+        "evaluation": asdict(plan.settings),
+        "dataset_key": demos.manifest["dataset_key"],
+        "checkpoints": {
+            f"{n}-s{s}": {"sha256": _sha(p), "cache": p.parent.name}
+            for (n, s), p in checkpoints.items()
+        },
+        "machine": _machine(),
+        "stages": stages.record,
+        "wall_s": time.perf_counter() - started,
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    path = out / plan.preset / "provenance.json"
+    files["provenance.json"] = write_json(path, prov, strict=True)
+    record["files"] = {k: str(v) for k, v in files.items()}
+    record["provenance"] = prov
+    return record
 
-    n_demos = DEMOS_PER_CONDITION[preset]
+
+def _dataset_stage(plan: Experiment, stages: _Stages, progress: bool):
+    """The preset's demonstrations, collected or from the cache: (folder, loaded dataset)."""
+    n_demos = DEMOS_PER_CONDITION[plan.preset]
     n_trials = len(CollectPlan(n_demos).trials())
     bar = stages.start("dataset", 1, progress, total=n_trials, unit="demo")
 
@@ -291,15 +322,19 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         bar.n = done
         bar.refresh()
 
-    cached = (cache_root() / "datasets" / CollectPlan(n_demos).key() / "manifest.json").is_file()
+    cached = (cache_dir("datasets") / CollectPlan(n_demos).key() / "manifest.json").is_file()
     dataset = ensure_dataset(n_demos, progress=False, report=collected)
     demos = load_dataset(dataset)
     stages.item("dataset", demos.manifest.get("wall_s_this_run", 0.0), cached)
     collected(n_trials)
     stages.finish("dataset", bar)
+    return dataset, demos
 
-    workers = plan.workers
-    runs = plan.runs
+
+def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: bool) -> dict:
+    """Every (configuration, seed) trained or from the cache, side by side in the worker pool:
+    their checkpoints' paths."""
+    preset, runs = plan.preset, plan.runs
     steps = PRESETS[preset]["steps"]
     jobs, cached_runs = [], set()
     for name, s in runs:
@@ -307,18 +342,12 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         ckpt = policy_dir(config, s, dataset, plan.device) / "checkpoint.pt"
         if finished(ckpt):
             cached_runs.add((name, s))
-        jobs.append(
-            Job(
-                _run_key(name, s),
-                _train_job,
-                (name, preset, s, n_demos, plan.device),
-                size=steps,
-                done=_steps_done(ckpt, steps),
-            )
-        )
+        args = (name, preset, s, DEMOS_PER_CONDITION[preset], plan.device)
+        done = _steps_done(ckpt, steps)
+        jobs.append(Job(_run_key(name, s), _train_job, args, size=steps, done=done))
     bar = stages.start("train", len(runs), progress, total=steps * len(runs), unit="step")
     # Trainings on an accelerator share it one after another; CPU trainings take a core each.
-    paths = run_jobs(jobs, workers if plan.device == "cpu" else 1, bar, name="train")
+    paths = run_jobs(jobs, plan.workers if plan.device == "cpu" else 1, bar, name="train")
     checkpoints = {(name, s): Path(paths[_run_key(name, s)]) for name, s in runs}
     for run in runs:
         wall = load_checkpoint(checkpoints[run])["wall_s"]
@@ -328,24 +357,44 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
     if trained:  # the stage's aggregate throughput, everything included
         batch = PRESETS[preset]["batch_size"]
         stages.record["train"]["samples_per_s"] = trained * batch / stages.record["train"]["wall_s"]
+    return checkpoints
 
-    evaluations: dict[str, list[dict]] = {name: [] for name in LABELS}
+
+def _evaluate_stage(
+    plan: Experiment, dataset: Path, checkpoints: dict, stages: _Stages, progress: bool
+) -> dict[str, list[dict]]:
+    """Each checkpoint's evaluation (computed or cached) in the pool: per configuration, one
+    evaluation per training seed."""
+    settings = plan.settings
     jobs = [
         Job(_run_key(name, s), _evaluate_job, (str(checkpoints[(name, s)]), str(dataset), settings))
-        for name, s in runs
+        for name, s in plan.runs
     ]
     cached = {
         j.key for j in jobs if evaluation_path(j.args[0], dataset, settings, "grid").is_file()
     }
     bar = stages.start("evaluate", len(jobs), progress)
-    results = run_jobs(jobs, workers, bar)
-    for name, s in runs:
+    results = run_jobs(jobs, plan.workers, bar)
+    evaluations: dict[str, list[dict]] = {name: [] for name in DISPLAY_NAMES}
+    for name, s in plan.runs:
         result = results[_run_key(name, s)]
         evaluations[name].append(result)
         stages.item("evaluate", result["wall_s"], _run_key(name, s) in cached)
     stages.finish("evaluate", bar)
+    return evaluations
 
-    # The unseen-level study and the showcase are independent: they share one pool.
+
+def _unseen_stage(
+    plan: Experiment,
+    dataset: Path,
+    checkpoints: dict,
+    evaluations: dict,
+    stages: _Stages,
+    progress: bool,
+):
+    """Bi-MoDe's unseen-level study per seed and the showcase rollouts, independent of each
+    other, in one pool: (unseen studies, showcase result, its folder)."""
+    settings = plan.settings
     bimode = [str(checkpoints[("bimode", s)]) for s in range(plan.seeds)]
     jobs = [
         Job(
@@ -362,12 +411,11 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         if evaluation_path(j.args[0], dataset, settings, "unseen").is_file()
     }
     bar = stages.start("unseen", plan.seeds, progress, total=len(jobs), desc="unseen + showcase")
-    results = run_jobs(jobs, workers, bar)
+    results = run_jobs(jobs, plan.workers, bar)
     unseen = [results[f"unseen seed {s}"] for s in range(plan.seeds)]
     for s, u in enumerate(unseen):
         stages.item("unseen", u["wall_s"], f"unseen seed {s}" in cached)
     show, show_dir, show_cached = results["showcase"]
-    show_dir = Path(show_dir)
     stages.finish("unseen", bar)
     stages.record["showcase"] = {
         "wall_s": stages.record["unseen"]["wall_s"],
@@ -376,14 +424,51 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         "compute_s": show["wall_s"],
         "ran_beside": "unseen",
     }
+    return unseen, show, Path(show_dir)
 
-    bar = stages.start("report", 1, progress)
+
+#: What ``metrics.json`` keeps of each evaluation.
+METRICS_KEYS = (
+    "tsr",
+    "successes",
+    "n",
+    "three_strokes",
+    "axes",
+    "interference",
+    "settings",
+    "checkpoint_sha256",
+    "config",
+    "wall_s",
+)
+
+
+def _report(
+    plan: Experiment,
+    demos,
+    evaluations: dict,
+    unseen: list,
+    show: dict,
+    show_dir: Path,
+    folder: Path,
+) -> tuple[dict, dict]:
+    """Table II's record, its markdown, the figures, the showcase's meshcat pages and
+    ``metrics.json``, written into ``folder``: (record, the files written)."""
+    import matplotlib.pyplot as plt
+
+    from .results_plots import (
+        plot_adherence_grid,
+        plot_interference,
+        plot_profiles,
+        plot_seed_spread,
+        plot_unseen,
+    )
+
     demo_interference = interference(demonstration_rows(demos), dataset_reference(demos))
     record = table(evaluations, demonstrations=demo_interference)
     record.update(
-        preset=preset,
+        preset=plan.preset,
         seeds=list(range(plan.seeds)),
-        settings=asdict(settings),
+        settings=asdict(plan.settings),
         dataset_key=demos.manifest["dataset_key"],
         unseen=[{k: u[k] for k in ("levels", "axes", "trained")} for u in unseen],
     )
@@ -400,63 +485,24 @@ def _run(plan: Plan, out: Path, progress: bool, command: str | None) -> dict:
         files[fname] = save_figure(fig, folder / fname)
         plt.close(fig)
     for html in sorted(show_dir.glob("rollout_force_*.html")):
-        target = folder / html.name
         with open(html, "rb") as src:
-            files[html.name] = atomic_write(target, src.read())
+            files[html.name] = atomic_write(folder / html.name, src.read())
     files["table.md"] = atomic_write(
         folder / "table.md",
-        f"# Reproduced experiment: preset `{preset}`\n\n"
-        + (QUICK_NOTE if preset == "quick" else "")
+        f"# Reproduced experiment: preset `{plan.preset}`\n\n"
+        + (QUICK_NOTE if plan.preset == "quick" else "")
         + markdown(record)
         + "\n## Unseen directive levels (Bi-MoDe)\n\n"
         + unseen_markdown(unseen),
     )
     files["table.json"] = write_json(folder / "table.json", record, strict=True)
     metrics = {
-        f"{name}-s{e['train_seed']}": {
-            k: e[k]
-            for k in (
-                "tsr",
-                "successes",
-                "n",
-                "three_strokes",
-                "axes",
-                "interference",
-                "settings",
-                "checkpoint_sha256",
-                "config",
-                "wall_s",
-            )
-        }
+        f"{name}-s{e['train_seed']}": {k: e[k] for k in METRICS_KEYS}
         for name, evs in evaluations.items()
         for e in evs
     }
     files["metrics.json"] = write_json(folder / "metrics.json", metrics, strict=True)
-    stages.finish("report", bar)
-
-    prov = {
-        **code,
-        "command": command or " ".join(sys.argv),
-        "preset": preset,
-        "training_seeds": list(range(plan.seeds)),
-        "training_device": str(plan.device),
-        "workers": plan.workers,
-        "torch_threads_per_job": THREADS,
-        "evaluation": asdict(settings),
-        "dataset_key": demos.manifest["dataset_key"],
-        "checkpoints": {
-            f"{n}-s{s}": {"sha256": _sha(p), "cache": p.parent.name}
-            for (n, s), p in checkpoints.items()
-        },
-        "machine": _machine(),
-        "stages": stages.record,
-        "wall_s": time.perf_counter() - started,
-        "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
-    files["provenance.json"] = write_json(folder / "provenance.json", prov, strict=True)
-    record["files"] = {k: str(v) for k, v in files.items()}
-    record["provenance"] = prov
-    return record
+    return record, files
 
 
 def _sha(path: Path) -> str:

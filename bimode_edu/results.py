@@ -9,35 +9,31 @@ import numpy as np
 
 from .model import CONFIGURATIONS
 
-#: Table order and names, as in the paper's Table II.
-LABELS = {
+#: The configurations' names as the paper's Table II prints them, in its order.
+DISPLAY_NAMES = {
     "baseline": "Baseline (ACT-based)",
     "no-zu": "No z_u",
     "decoder-conditioned": "Decoder conditioned",
     "bimode": "Bi-MoDe",
 }
+
+
+def _paper_row(physical: tuple[float, float], temporal: tuple[float, float]) -> dict:
+    """One row of the paper's Table II: (MDE, slope ratio) of each axis; TSR 45/45 in every row."""
+    (p_mde, p_slope), (t_mde, t_slope) = physical, temporal
+    return {
+        "tsr": 1.0,
+        "physical": {"mde": p_mde, "slope_ratio": p_slope},
+        "temporal": {"mde": t_mde, "slope_ratio": t_slope},
+    }
+
+
 #: The paper's Table II (real robot, 45 rollouts per configuration), as printed.
 PAPER_TABLE_II = {
-    "baseline": {
-        "tsr": 1.0,
-        "physical": {"mde": 0.123, "slope_ratio": 0.896},
-        "temporal": {"mde": 0.161, "slope_ratio": 1.104},
-    },
-    "no-zu": {
-        "tsr": 1.0,
-        "physical": {"mde": 0.300, "slope_ratio": 0.754},
-        "temporal": {"mde": 0.093, "slope_ratio": 1.069},
-    },
-    "decoder-conditioned": {
-        "tsr": 1.0,
-        "physical": {"mde": 0.139, "slope_ratio": 0.854},
-        "temporal": {"mde": 0.039, "slope_ratio": 0.959},
-    },
-    "bimode": {
-        "tsr": 1.0,
-        "physical": {"mde": 0.036, "slope_ratio": 0.968},
-        "temporal": {"mde": 0.116, "slope_ratio": 1.096},
-    },
+    "baseline": _paper_row(physical=(0.123, 0.896), temporal=(0.161, 1.104)),
+    "no-zu": _paper_row(physical=(0.300, 0.754), temporal=(0.093, 1.069)),
+    "decoder-conditioned": _paper_row(physical=(0.139, 0.854), temporal=(0.039, 0.959)),
+    "bimode": _paper_row(physical=(0.036, 0.968), temporal=(0.116, 1.096)),
 }
 METRICS = ("mde", "slope_ratio", "mde_original")
 
@@ -80,14 +76,14 @@ def table(evaluations: Mapping[str, Sequence[dict]], demonstrations: dict | None
     of their rows), the floor a policy that copies them would reach."""
     reference = check_same_reference(evaluations)
     rows = []
-    for name in LABELS:
+    for name in DISPLAY_NAMES:
         evs = evaluations.get(name)
         if not evs:
             continue
         decoder, zu = CONFIGURATIONS[name]
         row = {
             "configuration": name,
-            "label": LABELS[name],
+            "label": DISPLAY_NAMES[name],
             "decoder_conditioned": decoder,
             "z_u": zu,
             "train_seeds": [e["train_seed"] for e in evs],
@@ -230,7 +226,8 @@ def markdown(record: dict) -> str:
         for r in rows
     )
     paper = head + "".join(
-        f"| {LABELS[n]} | {_mark(CONFIGURATIONS[n][0])} | {_mark(CONFIGURATIONS[n][1])} | 45/45 | "
+        f"| {DISPLAY_NAMES[n]} | {_mark(CONFIGURATIONS[n][0])} | "
+        f"{_mark(CONFIGURATIONS[n][1])} | 45/45 | "
         f"{p['physical']['mde']:.3f} | {p['physical']['slope_ratio']:.3f} | "
         f"{p['temporal']['mde']:.3f} | {p['temporal']['slope_ratio']:.3f} |\n"
         for n, p in PAPER_TABLE_II.items()

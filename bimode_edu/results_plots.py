@@ -8,10 +8,9 @@ from collections.abc import Mapping, Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .episode import LEVELS
-from .evaluation import AXES
-from .results import LABELS, PAPER_TABLE_II
-from .task_plots import FORCE_NAMES, SPEED_NAMES, smooth
+from .directives import AXES, FORCE_NAMES, LEVELS, SPEED_NAMES
+from .plots import smooth
+from .results import DISPLAY_NAMES, PAPER_TABLE_II
 
 COLOURS = {
     "baseline": "tab:gray",
@@ -49,7 +48,7 @@ def plot_adherence_grid(evaluations: Mapping[str, Sequence[dict]], reference: di
     """The paper's adherence figure: per configuration (columns), stroke duration against the
     speed directive (top) and the physical feature against the force directive (bottom); trials
     (dots, every seed), group means, each seed's fitted line, and the reference line (dashed)."""
-    names = [n for n in LABELS if n in evaluations]
+    names = [n for n in DISPLAY_NAMES if n in evaluations]
     fig, axes = plt.subplots(
         2, len(names), figsize=(3.2 * len(names), 6.2), sharey="row", squeeze=False
     )
@@ -77,7 +76,7 @@ def plot_adherence_grid(evaluations: Mapping[str, Sequence[dict]], reference: di
                     )
             m = [e["axes"][feature]["mde"] for e in evs]
             s = [e["axes"][feature]["slope_ratio"] for e in evs]
-            head = f"{LABELS[name]}\n" if i == 0 else ""
+            head = f"{DISPLAY_NAMES[name]}\n" if i == 0 else ""
             ax.set_title(head + _metrics_title(m, s), fontsize=9)
             names_ = SPEED_NAMES if label == "y_temp" else FORCE_NAMES
             ax.set_xticks(list(LEVELS), [f"{v:g}\n{names_[v]}" for v in LEVELS], fontsize=8)
@@ -142,7 +141,7 @@ def plot_profiles(demos: Sequence, showcase: Mapping[str, dict]):
 
 
 def _metrics_title(mde: Sequence[float], slope: Sequence[float]) -> str:
-    """"MDE x, slope y" over seeds; where no seed has a fitted line, says why nothing is drawn."""
+    """ "MDE x, slope y" over seeds; where no seed has a fitted line, says why nothing is drawn."""
     if not np.isfinite(np.asarray(mde, dtype=float)).any():
         return "MDE —, slope —: no fitted line\n(no level had a rollout with three strokes)"
     return f"MDE {_nanmean(mde):.3f}, slope {_nanmean(slope):.3f}"
@@ -183,7 +182,7 @@ def plot_seed_spread(record: dict):
             ax.axhline(1.0, color="k", lw=0.6, ls=":")
         ax.set_xticks(
             range(len(rows)),
-            [LABELS[r["configuration"]].split(" (")[0] for r in rows],
+            [DISPLAY_NAMES[r["configuration"]].split(" (")[0] for r in rows],
             rotation=30,
             fontsize=7,
         )
@@ -256,7 +255,7 @@ def plot_interference(record: dict):
         ("temporal_by_force", "stroke duration, force directive 0 → 1"),
     )
     width = 0.38
-    names = [LABELS[r["configuration"]].split(" (")[0] for r in rows]
+    names = [DISPLAY_NAMES[r["configuration"]].split(" (")[0] for r in rows]
     demo = record.get("demonstrations")
     if demo:
         names.append("Demonstrations")

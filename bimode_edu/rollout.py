@@ -6,7 +6,7 @@ the training inputs are (:func:`~bimode_edu.dataset.period_mean`), and predicts 
 leader's next k states (k, 15). At 1 kHz the follower's bilateral law
 (:class:`~bimode_edu.bilateral.FollowerController`) tracks the predicted leader angle and
 velocity and applies the force channel with the predicted leader torque, each interpolated
-linearly between the 100 Hz samples (paper, "Inference"; DESIGN 4). The leader arm in the scene
+linearly between the 100 Hz samples (paper, "Inference"). The leader arm in the scene
 becomes a puppet that shows the prediction.
 
 Two ways to turn chunks into a reference (``execution``):
@@ -40,17 +40,24 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from .bilateral import BilateralConfig, FollowerController
-from .dataset import POLICY_RATE_HZ, Normalizer
-from .demonstrator import HOLD, check_directive, plan_trial
-from .episode import LEVELS, Episode
-from .metrics import N_STROKES, detect_strokes, state_features
+from .dataset import Normalizer, ticks_per_step
+from .demonstrator import HOLD, draw_operator, start_pose
+from .directives import (
+    LEVELS,
+    N_STROKES,
+    check_directive,
+    grid_trials,
+    interpolate_command,
+    speed_batches,
+)
+from .episode import Episode, TaskProbe, TrialRecord, split_batch
+from .metrics import detect_strokes, state_features
 from .pool import torch_threads
 from .robot import N_JOINTS, ArmIndex, joint_limits
 from .sim import BilateralSim
-from .whiteboard import INK_EVERY, SCENE, STROKE_AMPLITUDE, BoardContact, initial_pose
+from .whiteboard import SCENE, STROKE_AMPLITUDE, initial_pose
 
 EXECUTIONS = ("ensemble", "chunk")
 #: Chosen by measurement on rollout seeds the evaluation does not use (module docstring).
@@ -82,8 +89,9 @@ class TrainedPolicy:
         self._setup(path, *load_policy(path))
 
     @classmethod
-    def from_parts(cls, model, normalizer: Normalizer, checkpoint: dict,
-                   name: object = "(in memory)") -> TrainedPolicy:  # fmt: skip
+    def from_parts(
+        cls, model, normalizer: Normalizer, checkpoint: dict, name: object = "(in memory)"
+    ) -> TrainedPolicy:
         """A policy from a model in memory (put in eval mode) and its checkpoint dict, which must
         hold the latent commands: e.g. at the end of a training run, before anything is written."""
         self = cls.__new__(cls)
@@ -102,8 +110,10 @@ class TrainedPolicy:
             self.commands.shape != (self.config.latent_c, len(self.levels))
             or not np.isfinite(self.commands).any(axis=1).all()
         ):
-            raise ValueError(f"{path}: latent commands {self.commands.shape} are not one value "
-                             f"per axis and level {self.levels}")  # fmt: skip
+            raise ValueError(
+                f"{path}: latent commands {self.commands.shape} are not one value "
+                f"per axis and level {self.levels}"
+            )
         self.longest_demonstration_s = self.checkpoint.get("longest_demonstration_s")
 
     @property
@@ -114,12 +124,7 @@ class TrainedPolicy:
         """z_c (S,) for a directive in [0, 1]^2: piecewise-linear between the level medians
         (held at the nearest level with a command beyond the ones trained on)."""
         y = (check_directive("y_temp", y_temp), check_directive("y_phys", y_phys))
-        levels = np.asarray(self.levels)
-        out = []
-        for s, command in enumerate(self.commands):
-            ok = np.isfinite(command)  # all of them, unless trained on a few episodes
-            out.append(np.interp(y[s], levels[ok], command[ok]))
-        return np.array(out)
+        return interpolate_command(self.commands, y, self.levels)
 
     @torch.no_grad()
     def predict(self, state: np.ndarray, z_c: np.ndarray) -> np.ndarray:
@@ -135,9 +140,11 @@ class TrainedPolicy:
         index = ArmIndex.of(model)
         n_joints = index.qpos.shape[1]
         if self.config.state_dim != 3 * n_joints or self.config.action_dim != 3 * n_joints:
-            raise ValueError(f"{self.path}: the policy's state/action sizes "
-                             f"{self.config.state_dim}/{self.config.action_dim} do not fit the "
-                             f"scene's {n_joints} joints (expected {3 * n_joints})")  # fmt: skip
+            raise ValueError(
+                f"{self.path}: the policy's state/action sizes "
+                f"{self.config.state_dim}/{self.config.action_dim} do not fit the "
+                f"scene's {n_joints} joints (expected {3 * n_joints})"
+            )
         check_normalizer_fits(self.normalizer, joint_limits(model, index)[1], start, self.path)
 
 
@@ -149,15 +156,19 @@ def check_normalizer_fits(
     mean = normalizer.state_mean[:N_JOINTS]
     for j, (m, (lo, hi)) in enumerate(zip(mean, limits, strict=True)):
         if not lo <= m <= hi:
-            raise ValueError(f"{name}: normalisation mean of Joint{j + 1} is {m:.3f} rad, outside "
-                             f"the scene's range [{lo:.3f}, {hi:.3f}] rad: trained on another "
-                             "robot or task")  # fmt: skip
+            raise ValueError(
+                f"{name}: normalisation mean of Joint{j + 1} is {m:.3f} rad, outside "
+                f"the scene's range [{lo:.3f}, {hi:.3f}] rad: trained on another "
+                "robot or task"
+            )
     z = np.abs(normalizer.state(np.asarray(start)))
     if (z > MAX_START_Z).any():
         e, d = np.unravel_index(int(np.argmax(z)), z.shape)
-        raise ValueError(f"{name}: the scene's start state lies {z[e, d]:.1f} std from the "
-                         f"training data in state dimension {d} (more than {MAX_START_Z:g}): the "
-                         "normalisation does not fit this scene")  # fmt: skip
+        raise ValueError(
+            f"{name}: the scene's start state lies {z[e, d]:.1f} std from the "
+            f"training data in state dimension {d} (more than {MAX_START_Z:g}): the "
+            "normalisation does not fit this scene"
+        )
 
 
 class ChunkExecutor:
@@ -169,8 +180,9 @@ class ChunkExecutor:
     every k steps, played out in full.
     """
 
-    def __init__(self, n: int, k: int, execution: str = DEFAULT_EXECUTION,
-                 m: float = ENSEMBLE_M) -> None:  # fmt: skip
+    def __init__(
+        self, n: int, k: int, execution: str = DEFAULT_EXECUTION, m: float = ENSEMBLE_M
+    ) -> None:
         if execution not in EXECUTIONS:
             raise ValueError(f"execution = {execution!r}: expected one of {EXECUTIONS}")
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not np.isfinite(m):
@@ -204,12 +216,15 @@ class ChunkExecutor:
         return out
 
 
-@dataclass
-class Rollout(Episode):
-    """One closed-loop trial. As :class:`Episode`, with the leader slot (arm 0) holding the
-    policy's reference (what the follower's law used), ``hand`` zero, and ``plan`` the draw of
-    the seed that set the start pose (Joint1 at -amplitude, pad hovering)."""
+@dataclass(kw_only=True)
+class Rollout(TrialRecord):
+    """One closed-loop trial. As a demonstration's record, with the leader slot (arm 0) holding
+    the policy's reference (what the follower's law used) and ``hand`` zero; it started from the
+    pose of the seed's demonstrations (:func:`~bimode_edu.demonstrator.start_pose`)."""
 
+    y_temp: float  # the directives asked for
+    y_phys: float
+    seed: int  # set the start pose
     z_c: np.ndarray = field(default_factory=lambda: np.zeros(2))  # (S,) latent command
     execution: str = DEFAULT_EXECUTION
     time_limit: float = 0.0  # s
@@ -217,6 +232,11 @@ class Rollout(Episode):
     safety_stop: float | None = None  # s: when the follower left the physical range, if it did
     wall_s: float = 0.0  # s, the batch's wall time
     features: dict = field(default_factory=dict)  # strokes, temporal (s), physical (Nm)
+
+    @property
+    def labels(self) -> tuple[float, float]:
+        """(y_temp, y_phys)."""
+        return self.y_temp, self.y_phys
 
     @property
     def strokes(self):
@@ -264,8 +284,15 @@ class PolicyLeader:
     (through the :class:`ChunkExecutor`) step n+1's target.
     """
 
-    def __init__(self, policy: TrainedPolicy, z_c: np.ndarray, start: np.ndarray, per_step: int,
-                 execution: str = DEFAULT_EXECUTION, m: float = ENSEMBLE_M) -> None:  # fmt: skip
+    def __init__(
+        self,
+        policy: TrainedPolicy,
+        z_c: np.ndarray,
+        start: np.ndarray,
+        per_step: int,
+        execution: str = DEFAULT_EXECUTION,
+        m: float = ENSEMBLE_M,
+    ) -> None:
         self.policy, self.z_c, self.per_step = policy, z_c, per_step
         self.executor = ChunkExecutor(len(z_c), policy.chunk, execution, m)
         self.current = start.copy()  # (B, 15) the leader starts where the follower rests
@@ -305,90 +332,132 @@ class RecordedLeader:
         pass
 
 
-def _closed_loop(plans, make_leader, limit: float, stop_when_done: bool, fps: float,
-                 config: BilateralConfig | None, progress: bool, desc: str,
-                 check=None) -> list[dict]:  # fmt: skip
-    """Run followers under a leader source; one dict of :class:`Rollout` fields per trial."""
-    n = len(plans)
-    sim = BilateralSim(n_envs=n, config=config, scene=SCENE, controller=FollowerController,
-                       safety_stop=True)  # fmt: skip
-    sim.reset(np.stack([initial_pose(-p.amplitude) for p in plans]))
-    ctrl: FollowerController = sim.controller  # type: ignore[assignment]
+def _follower_state(ctrl: FollowerController, out: np.ndarray) -> np.ndarray:
+    """The followers' recorded state (B, 15) into ``out``: angle, observer velocity, RFOB."""
     j1, j2 = N_JOINTS, 2 * N_JOINTS
-    state = np.concatenate([ctrl.theta[:, 1], ctrl.velocity[:, 1], ctrl.tau_reac[:, 1]], 1)
+    out[:, :j1], out[:, j1:j2] = ctrl.theta[:, 1], ctrl.velocity[:, 1]
+    out[:, j2:] = ctrl.tau_reac[:, 1]
+    return out
+
+
+class _FollowerLoop:
+    """What a closed loop adds to :meth:`BilateralSim.run`: each tick (:meth:`drive`) the leader
+    source's reference goes into the follower law and onto the leader arm (a puppet showing
+    it); after each tick (:meth:`on_tick`) the task probe samples, the source sees the
+    follower's state, and every 0.5 s finished trials stop (``stop_when_done``)."""
+
+    def __init__(
+        self,
+        sim: BilateralSim,
+        leader,
+        probe: TaskProbe,
+        state: np.ndarray,
+        n_ticks: int,
+        stop_when_done: bool,
+    ) -> None:
+        self.sim, self.leader, self.probe, self.state = sim, leader, probe, state
+        self.ctrl: FollowerController = sim.controller  # type: ignore[assignment]
+        self.stop_when_done = stop_when_done
+        self.end = np.full(sim.n_envs, n_ticks)  # tick at which each trial stopped
+        self.joint1 = np.empty((n_ticks, sim.n_envs))  # follower Joint1 (rad): strokes' input
+        self._puppet = sim.index.qpos[0], sim.index.dof[0]
+        self._check_every = int(round(0.5 / sim.config.dt))
+
+    def drive(self, sim: BilateralSim, k: int) -> None:
+        ref, ctrl = self.leader.reference(k), self.ctrl  # (B, 15)
+        ctrl.leader_theta[...] = ref[:, :N_JOINTS]
+        ctrl.leader_velocity[...] = ref[:, N_JOINTS : 2 * N_JOINTS]
+        ctrl.leader_torque[...] = ref[:, 2 * N_JOINTS :]
+        q, dof = self._puppet
+        for e, data in enumerate(sim.datas):
+            data.qpos[q] = ref[e, :N_JOINTS]
+            data.qvel[dof] = 0.0
+
+    def on_tick(self, sim: BilateralSim, k: int) -> bool:
+        self.probe.on_tick(sim, k)
+        self.leader.observe(k, _follower_state(self.ctrl, self.state))
+        self.joint1[k] = self.ctrl.theta[:, 1, 0]
+        if not self.stop_when_done or (k + 1) % self._check_every:
+            return False
+        t = np.arange(k + 1) * sim.config.dt
+        for e in np.nonzero(sim.active)[0]:
+            if _done(t, self.joint1[: k + 1, e]):
+                sim.active[e] = False
+                self.end[e] = k + 1
+        return not sim.active.any()
+
+
+def _closed_loop(
+    starts,
+    make_leader,
+    limit: float,
+    stop_when_done: bool,
+    fps: float,
+    config: BilateralConfig | None,
+    progress: bool,
+    desc: str,
+    check=None,
+) -> list[dict]:
+    """Run followers from ``starts`` (B, 2, 5) rad under a leader source
+    ``make_leader(start state (B, 15), ticks per policy step)``; one dict of :class:`Rollout`
+    fields per trial. ``check(model, start state)`` may refuse the scene first."""
+    sim = BilateralSim(
+        n_envs=len(starts),
+        config=config,
+        scene=SCENE,
+        controller=FollowerController,
+        safety_stop=True,
+    )
+    sim.reset(np.stack(starts))
+    state = _follower_state(sim.controller, np.empty((len(starts), 3 * N_JOINTS)))
     if check is not None:
         check(sim.model, state)
     dt = sim.config.dt
-    leader = make_leader(state.copy(), int(round(1.0 / (POLICY_RATE_HZ * dt))))
-    board = BoardContact(sim)
-    ink = board.ink
     n_ticks = int(round(limit / dt))
-    shape = (n_ticks, n, 2, N_JOINTS)
-    rec = {k: np.empty(shape) for k in ("theta", "velocity", "tau", "tau_ref", "theta_true")}
-    rec["force"], rec["wiped"] = np.zeros((n_ticks, n, 3)), np.zeros((n_ticks, n))
-    frame_every = max(1, int(round(1.0 / (fps * dt)))) if fps > 0 else n_ticks + 1
-    frames, frame_time, ink_frames = [], [], []
-    end = np.full(n, n_ticks)  # tick at which each trial stopped
-    leader_q, leader_dof = sim.index.qpos[0], sim.index.dof[0]
-    check_every = int(round(0.5 / dt))
-    bar = tqdm(total=n_ticks, disable=not progress, unit="tick", mininterval=0.5, desc=desc)
-    k = 0
-    for k in range(n_ticks):
-        ref = leader.reference(k)  # (B, 15)
-        ctrl.leader_theta[...] = ref[:, :j1]
-        ctrl.leader_velocity[...] = ref[:, j1:j2]
-        ctrl.leader_torque[...] = ref[:, j2:]
-        for e, data in enumerate(sim.datas):  # the leader arm, a puppet, shows the reference
-            data.qpos[leader_q] = ref[e, :j1]
-            data.qvel[leader_dof] = 0.0
-        if k % frame_every == 0:
-            frames.append(np.stack([d.qpos.copy() for d in sim.datas]))
-            frame_time.append(k * dt)
-            ink_frames.append(ink.remaining.copy())
-        rec["theta_true"][k] = sim.theta_true
-        sim.step()
-        rec["theta"][k] = ctrl.theta
-        rec["velocity"][k] = ctrl.velocity
-        rec["tau"][k] = ctrl.tau_reac
-        rec["tau_ref"][k] = ctrl.tau_ref
-        board.update(sim, k)
-        rec["force"][k] = board.force_on_board
-        rec["wiped"][k] = ink.fraction_wiped if k % INK_EVERY == 0 else rec["wiped"][k - 1]
-        state[:, :j1], state[:, j1:j2] = ctrl.theta[:, 1], ctrl.velocity[:, 1]
-        state[:, j2:] = ctrl.tau_reac[:, 1]
-        leader.observe(k, state)
-        bar.update(1)
-        if stop_when_done and (k + 1) % check_every == 0:
-            t = np.arange(k + 1) * dt
-            for e in np.nonzero(sim.active)[0]:
-                if _done(t, rec["theta"][: k + 1, e, 1, 0]):
-                    sim.active[e] = False
-                    end[e] = k + 1
-            if not sim.active.any():
-                break
-    bar.close()
+    probe = TaskProbe(sim, n_ticks)
+    leader = make_leader(state.copy(), ticks_per_step(dt))
+    loop = _FollowerLoop(sim, leader, probe, state, n_ticks, stop_when_done)
+    rec = sim.run(
+        limit,
+        loop.drive,
+        fps=fps,
+        progress=progress,
+        on_tick=loop.on_tick,
+        on_frame=probe.on_frame,
+        desc=desc,
+        warn=False,
+    )
     stopped = sim.stopped_at >= 0
-    end = np.minimum(np.where(stopped, sim.stopped_at + 1, end), k + 1)
-    ft = np.asarray(frame_time, dtype=float)
-    all_frames = np.asarray(frames)  # (F, B, nq), converted once for every trial
-    all_ink = np.asarray(ink_frames, dtype=bool)  # (F, B, n_dots)
-    out = []
-    for e, plan in enumerate(plans):
-        m = int(end[e])
-        nf = max(1, int(np.searchsorted(ft, m * dt)))
-        out.append(dict(
-            plan=plan, time=np.arange(m) * dt, hand=np.zeros((m, N_JOINTS)),
-            **{key: rec[key][:m, e].copy() for key in
-               ("theta", "velocity", "tau", "tau_ref", "theta_true")},
-            contact_force=rec["force"][:m, e].copy(), wiped=rec["wiped"][:m, e].copy(),
-            frames=all_frames[:nf, e].copy(), frame_time=ft[:nf].copy(),
-            ink_frames=all_ink[:nf, e].copy(), ink_dots=ink.dots,
-            config=sim.config,
-        ))  # fmt: skip
+    end = np.minimum(np.where(stopped, sim.stopped_at + 1, loop.end), len(rec.time))
+    out = split_batch(rec, probe, end, end * dt)
     for e, part in enumerate(out):
         part["safety_stop"] = float(sim.stopped_at[e] * dt) if stopped[e] else None
         part["stopped_early"] = bool(end[e] < n_ticks and not stopped[e])
     return out
+
+
+def _run_limit(policy: TrainedPolicy, duration: float | None, time_limit: float | None) -> float:
+    """Seconds a batch of rollouts may run: ``duration``, else ``time_limit``, else
+    :data:`TIME_LIMIT_FACTOR` x the policy's longest training demonstration."""
+    for name, value in (("duration", duration), ("time_limit", time_limit)):
+        if value is not None and (isinstance(value, bool) or not np.isfinite(value) or value <= 0):
+            raise ValueError(f"{name} = {value!r} s: expected a positive number of seconds")
+    if duration is not None:
+        return float(duration)
+    if time_limit is not None:
+        return float(time_limit)
+    if policy.longest_demonstration_s:
+        return TIME_LIMIT_FACTOR * float(policy.longest_demonstration_s)
+    raise ValueError(f"{policy.path}: no longest_demonstration_s recorded; pass time_limit")
+
+
+def _checked(trial: Sequence) -> tuple[float, float, int]:
+    """A rollout's (y_temp, y_phys, seed), each checked (a bad one raises, naming it)."""
+    if len(trial) != 3:
+        raise ValueError(f"trial {tuple(trial)!r}: expected (y_temp, y_phys, seed)")
+    y_temp, y_phys, seed = trial
+    draw_operator(seed)  # checks the seed
+    return check_directive("y_temp", y_temp), check_directive("y_phys", y_phys), int(seed)
 
 
 def run_rollouts(
@@ -413,20 +482,10 @@ def run_rollouts(
     policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
     if not trials:
         raise ValueError("trials is empty: expected at least one (y_temp, y_phys, seed)")
-    plans = [plan_trial(*t) for t in trials]  # checks the directives and the seed
-    z_c = np.stack([policy.latent(p.y_temp, p.y_phys) for p in plans])  # (B, S)
+    trials = [_checked(t) for t in trials]
+    z_c = np.stack([policy.latent(y_temp, y_phys) for y_temp, y_phys, _ in trials])  # (B, S)
     ChunkExecutor(1, policy.chunk, execution, ensemble_m)  # bad options fail before the sim
-    for name, value in (("duration", duration), ("time_limit", time_limit)):
-        if value is not None and (isinstance(value, bool) or not np.isfinite(value) or value <= 0):
-            raise ValueError(f"{name} = {value!r} s: expected a positive number of seconds")
-    if duration is not None:
-        limit = float(duration)
-    elif time_limit is not None:
-        limit = float(time_limit)
-    elif policy.longest_demonstration_s:
-        limit = TIME_LIMIT_FACTOR * float(policy.longest_demonstration_s)
-    else:
-        raise ValueError(f"{policy.path}: no longest_demonstration_s recorded; pass time_limit")
+    limit = _run_limit(policy, duration, time_limit)
 
     def make_leader(start, per_step):
         return PolicyLeader(policy, z_c, start, per_step, execution, ensemble_m)
@@ -437,14 +496,29 @@ def run_rollouts(
     # machine (10.8 s against 1.7 s; 1.2 s against 1.1 s on idle cores).
     with torch_threads():
         parts = _closed_loop(
-            plans, make_leader, limit, duration is None, fps, config, progress,
-            f"{len(plans)} rollout{'s' * (len(plans) > 1)}", check=policy.check_scene,
-        )  # fmt: skip
+            [start_pose(seed) for _, _, seed in trials],
+            make_leader,
+            limit,
+            duration is None,
+            fps,
+            config,
+            progress,
+            f"{len(trials)} rollout{'s' * (len(trials) > 1)}",
+            check=policy.check_scene,
+        )
     wall = _time.perf_counter() - started
     out = []
-    for e, part in enumerate(parts):
-        r = Rollout(**part, z_c=z_c[e].copy(), execution=execution, time_limit=limit,
-                    wall_s=wall)  # fmt: skip
+    for e, ((y_temp, y_phys, seed), part) in enumerate(zip(trials, parts, strict=True)):
+        r = Rollout(
+            **part,
+            y_temp=y_temp,
+            y_phys=y_phys,
+            seed=seed,
+            z_c=z_c[e].copy(),
+            execution=execution,
+            time_limit=limit,
+            wall_s=wall,
+        )
         r.features = state_features(r.time, r.follower_state)
         out.append(r)
     return out
@@ -457,14 +531,22 @@ def replay_leader(episode: Episode, fps: float = 0.0) -> Episode:
     demonstration's follower (a check that :class:`FollowerController` is the follower's half of
     the four-channel law, and that a policy predicting them exactly would succeed)."""
     leader = episode.leader_state[:, None]  # (T, 1, 15)
-    parts = _closed_loop([episode.plan], lambda start, per_step: RecordedLeader(leader),
-                         len(episode.time) * episode.dt, False, fps, episode.config, False,
-                         "replay")  # fmt: skip
+    start = initial_pose(-episode.plan.amplitude)
+    parts = _closed_loop(
+        [start],
+        lambda start, per_step: RecordedLeader(leader),
+        len(episode.time) * episode.dt,
+        False,
+        fps,
+        episode.config,
+        False,
+        "replay",
+    )
     part = parts[0]
     if part.pop("safety_stop") is not None:
         raise RuntimeError("the replayed follower left the physical range")
     part.pop("stopped_early")
-    return Episode(**part)
+    return Episode(plan=episode.plan, **part)
 
 
 def run_rollout(
@@ -485,12 +567,11 @@ def rollout_grid(
     progress: bool = False,
     **kwargs,
 ) -> list[Rollout]:
-    """Every (y_temp, y_phys) of ``levels`` x ``seeds`` (speed-major, as :func:`run_grid`), one
-    batch per speed level (rollouts in a batch last about as long)."""
+    """Every (y_temp, y_phys) of ``levels`` x ``seeds``, speed-major, one batch per speed level
+    (:func:`~bimode_edu.directives.speed_batches`)."""
     policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
     out: list[Rollout] = []
-    for yt in levels:
-        batch = [(yt, yp, int(s)) for yp in levels for s in seeds]
+    for batch in speed_batches(grid_trials(seeds, levels)):
         out += run_rollouts(policy, batch, progress=progress, **kwargs)
     return out
 
@@ -499,7 +580,7 @@ def summarise_rollouts(rollouts: Sequence[Rollout]) -> dict:
     """TSR and per-level features (mean, std, n), grouped as the demonstrations are."""
     from .metrics import summarise_levels
 
-    rows = [{"y_temp": r.plan.y_temp, "y_phys": r.plan.y_phys, **r.features} for r in rollouts]
+    rows = [{"y_temp": r.y_temp, "y_phys": r.y_phys, **r.features} for r in rollouts]
     return {
         "tsr": float(np.mean([r.success for r in rollouts])),
         "n": len(rollouts),

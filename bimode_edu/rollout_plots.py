@@ -8,14 +8,9 @@ from collections.abc import Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .episode import LEVELS
+from .directives import FORCE_NAMES, LEVELS, SPEED_NAMES, nearest_level
 from .metrics import detect_strokes, state_features
-from .task_plots import FORCE_NAMES, SPEED_NAMES, smooth
-
-
-def nearest_level(y: float, levels: Sequence[float] = LEVELS) -> float:
-    """The demonstrated level closest to a directive y in [0, 1]."""
-    return float(min(levels, key=lambda v: abs(v - y)))
+from .plots import smooth
 
 
 def nearest_demonstrations(demos: Sequence, y_temp: float, y_phys: float) -> list:
@@ -35,8 +30,14 @@ def plot_rollout(rollout, demos: Sequence = (), title: str | None = None):
         tau = smooth(d.follower[:, 11:13], d.dt)
         axes[1].plot(d.time, tau[:, 0], **kw)
         axes[1].plot(d.time, tau[:, 1], ls="--", **{**kw, "label": None})
-    axes[0].plot(r.time, r.theta[:, 0, 0], color="tab:orange", lw=0.8, ls=":",
-                 label="policy's leader reference")  # fmt: skip
+    axes[0].plot(
+        r.time,
+        r.theta[:, 0, 0],
+        color="tab:orange",
+        lw=0.8,
+        ls=":",
+        label="policy's leader reference",
+    )
     axes[0].plot(r.time, r.theta[:, 1, 0], color="tab:blue", lw=1.4, label="rollout follower")
     strokes = detect_strokes(r.time, r.theta[:, 1, 0], n_max=3)
     for k, (a, b) in enumerate(zip(strokes.boundaries[:-1], strokes.boundaries[1:], strict=True)):
@@ -51,10 +52,15 @@ def plot_rollout(rollout, demos: Sequence = (), title: str | None = None):
         ax.legend(fontsize=7, loc="upper right")
     y_t, y_p = r.labels
     f = r.features
-    fig.suptitle(title or (
-        f"rollout at y_temp = {y_t:.2f}, y_phys = {y_p:.2f}: {f['strokes']} strokes, "
-        f"{f['temporal']:.2f} s each, physical feature {f['physical']:.3f} Nm; "
-        f"{'success' if r.success else 'no success'}"), fontsize=10)  # fmt: skip
+    fig.suptitle(
+        title
+        or (
+            f"rollout at y_temp = {y_t:.2f}, y_phys = {y_p:.2f}: {f['strokes']} strokes, "
+            f"{f['temporal']:.2f} s each, physical feature {f['physical']:.3f} Nm; "
+            f"{'success' if r.success else 'no success'}"
+        ),
+        fontsize=10,
+    )
     fig.tight_layout()
     return fig
 
@@ -64,25 +70,38 @@ def plot_adherence(rollouts: Sequence, demos: Sequence = ()):
     demonstrations (grey), mean and std per commanded level; rollouts that did not complete
     three strokes have no feature and are counted in the title."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    demo_rows = [{"y_temp": d.labels[0], "y_phys": d.labels[1],
-                  **state_features(d.time, d.follower)} for d in demos]  # fmt: skip
+    demo_rows = [
+        {"y_temp": d.labels[0], "y_phys": d.labels[1], **state_features(d.time, d.follower)}
+        for d in demos
+    ]
     roll_rows = [{"y_temp": r.labels[0], "y_phys": r.labels[1], **r.features} for r in rollouts]
-    for ax, key, label, unit in ((axes[0], "temporal", "y_temp", "s"),
-                                 (axes[1], "physical", "y_phys", "Nm")):  # fmt: skip
-        for rows, colour, name, dx in ((demo_rows, "0.45", "demonstrations", -0.015),
-                                       (roll_rows, "tab:blue", "rollouts", 0.015)):  # fmt: skip
+    for ax, key, label, unit in (
+        (axes[0], "temporal", "y_temp", "s"),
+        (axes[1], "physical", "y_phys", "Nm"),
+    ):
+        for rows, colour, name, dx in (
+            (demo_rows, "0.45", "demonstrations", -0.015),
+            (roll_rows, "tab:blue", "rollouts", 0.015),
+        ):
             if not rows:
                 continue
             x = np.array([r[label] for r in rows], dtype=float)
             y = np.array([r[key] for r in rows], dtype=float)
             ax.scatter(x + dx, y, s=10, color=colour, alpha=0.5)
             levels = np.unique(x)
-            mean = [np.nanmean(y[x == v]) if np.isfinite(y[x == v]).any() else np.nan
-                    for v in levels]  # fmt: skip
-            std = [np.nanstd(y[x == v]) if np.isfinite(y[x == v]).any() else np.nan
-                   for v in levels]  # fmt: skip
-            ax.errorbar(levels + dx, mean, yerr=std, fmt="o-", color=colour, capsize=4,
-                        label=f"{name} (mean ± std)")  # fmt: skip
+            mean = [
+                np.nanmean(y[x == v]) if np.isfinite(y[x == v]).any() else np.nan for v in levels
+            ]
+            std = [np.nanstd(y[x == v]) if np.isfinite(y[x == v]).any() else np.nan for v in levels]
+            ax.errorbar(
+                levels + dx,
+                mean,
+                yerr=std,
+                fmt="o-",
+                color=colour,
+                capsize=4,
+                label=f"{name} (mean ± std)",
+            )
         names = SPEED_NAMES if label == "y_temp" else FORCE_NAMES
         ax.set_xticks(list(LEVELS), [f"{v:g}\n{names[v]}" for v in LEVELS])
         ax.set_xlabel(f"commanded {label}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -62,8 +63,26 @@ def _gain(value) -> str:
     return f"{values[0]:g}" if values.size == 1 else "(" + ", ".join(f"{v:g}" for v in values) + ")"
 
 
-#: A hand acts on the leaders: (sim, tick) -> torque on the five leader joints (n_envs, 5) in Nm.
-Hand = Callable[["BilateralSim", int], np.ndarray]
+#: What moves the leaders each tick: (sim, tick) -> a hand's torque on the five leader joints
+#: (n_envs, 5) Nm, or None from a source that sets the follower law's reference itself (a policy).
+Drive = Callable[["BilateralSim", int], "np.ndarray | None"]
+
+
+class _EnvIO(NamedTuple):
+    """One environment's buffers on the 1 kHz path, views made once: MuJoCo's ``MjData``, its
+    actuator controls, this environment's row of the torque command, the applied-force slots of
+    the leader's joints and the hand torque written there, ``qpos`` and the true angles taken
+    from it, ``qvel`` and the true velocities taken from it."""
+
+    data: mujoco.MjData
+    ctrl: np.ndarray  # (10,) view of data.ctrl
+    command: np.ndarray  # (10,) view of the controller's tau_ref
+    applied: np.ndarray  # (5,) view of data.qfrc_applied (leader dofs)
+    hand: np.ndarray  # (5,) view of BilateralSim.hand_torque
+    qpos: np.ndarray
+    theta_true: np.ndarray  # (10,) view of BilateralSim.theta_true
+    qvel: np.ndarray
+    qvel_true: np.ndarray  # (10,) view of BilateralSim.qvel_true
 
 
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
@@ -159,25 +178,37 @@ class BilateralSim:
         self.theta = np.zeros(shape)  # encoder reading (rad)
         self.hand_torque = np.zeros((self.n_envs, N_JOINTS))
         self._speed = np.zeros(shape)
-        # Per-environment views into MuJoCo's buffers, made once (they stay valid for the MjData).
-        qpos_idx, dof_idx = self.index.qpos.ravel(), self.index.dof.ravel()
-        act = _as_slice(self.index.actuator)
-        leader = _as_slice(self.index.dof[0])
-        flat_true = self.theta_true.reshape(self.n_envs, -1)
-        flat_vel = self.qvel_true.reshape(self.n_envs, -1)
-        tau_flat = self.controller.tau_ref.reshape(self.n_envs, -1)
-        self._io = [
-            (d, d.ctrl[act], tau_flat[e], d.qfrc_applied[leader], self.hand_torque[e],
-             d.qpos, flat_true[e], d.qvel, flat_vel[e])
-            for e, d in enumerate(self.datas)
-        ]  # fmt: skip
-        self._qpos_idx, self._dof_idx = qpos_idx, dof_idx
+        self._io = self._env_views()
+        self._qpos_idx, self._dof_idx = self.index.qpos.ravel(), self.index.dof.ravel()
         self._speed_sq_limit = self.config.max_joint_speed**2
         velocity = self.controller.velocity
         # A flat *view* of the observer velocity exists only when it is contiguous (one env).
         self._velocity_flat = velocity.reshape(-1) if velocity.flags.c_contiguous else None
         self.tick = 0
         self.reset(q0)
+
+    def _env_views(self) -> list[_EnvIO]:
+        """Per-environment views into MuJoCo's buffers and this object's arrays, made once (they
+        stay valid for the MjData)."""
+        act = _as_slice(self.index.actuator)
+        leader = _as_slice(self.index.dof[0])
+        flat_true = self.theta_true.reshape(self.n_envs, -1)
+        flat_vel = self.qvel_true.reshape(self.n_envs, -1)
+        tau_flat = self.controller.tau_ref.reshape(self.n_envs, -1)
+        return [
+            _EnvIO(
+                data=d,
+                ctrl=d.ctrl[act],
+                command=tau_flat[e],
+                applied=d.qfrc_applied[leader],
+                hand=self.hand_torque[e],
+                qpos=d.qpos,
+                theta_true=flat_true[e],
+                qvel=d.qvel,
+                qvel_true=flat_vel[e],
+            )
+            for e, d in enumerate(self.datas)
+        ]
 
     # ----------------------------------------------------------------------------------- state
     @property
@@ -212,9 +243,9 @@ class BilateralSim:
     def _read_sensors(self) -> None:
         """Refresh true state and the encoder reading (quantised to the encoder resolution)."""
         qi, di = self._qpos_idx, self._dof_idx
-        for _, _, _, _, _, qpos, q_out, qvel, v_out in self._io:
-            np.take(qpos, qi, out=q_out)
-            np.take(qvel, di, out=v_out)
+        for io in self._io:
+            np.take(io.qpos, qi, out=io.theta_true)
+            np.take(io.qvel, di, out=io.qvel_true)
         self._quantise()
 
     def _quantise(self) -> None:
@@ -246,17 +277,18 @@ class BilateralSim:
         self._hand_applied = hand_torque is not None
         model, qi, di, take, copyto = self.model, self._qpos_idx, self._dof_idx, np.take, np.copyto
         everyone = self.active.all()
-        for e, (data, ctrl, tau_e, applied, hand_e, qpos, q_out, qvel, v_out) in enumerate(
+        # Each _EnvIO unpacked as a plain tuple: the cheapest access on the 1 kHz path.
+        for e, (data, ctrl, command, applied, hand, qpos, q_true, qvel, v_true) in enumerate(
             self._io
         ):
             if not everyone and not self.active[e]:
                 continue  # a finished trial: its physics stands still while the others go on
-            copyto(ctrl, tau_e)
+            copyto(ctrl, command)
             if apply_hand:
-                copyto(applied, hand_e)
+                copyto(applied, hand)
             mujoco.mj_step(model, data)
-            take(qpos, qi, out=q_out)
-            take(qvel, di, out=v_out)
+            take(qpos, qi, out=q_true)
+            take(qvel, di, out=v_true)
         self.tick += 1
         self._quantise()
         return tau
@@ -301,21 +333,27 @@ class BilateralSim:
     def run(
         self,
         duration: float,
-        hand: Hand | None = None,
+        drive: Drive | None = None,
         contact_truth: bool = False,
         fps: float = 30.0,
         progress: bool = False,
-        on_tick: Callable[[BilateralSim, int], None] | None = None,
+        on_tick: Callable[[BilateralSim, int], bool | None] | None = None,
         on_frame: Callable[[BilateralSim, int], None] | None = None,
         desc: str = "simulating",
+        warn: bool = True,
     ) -> Recording:
         """Run ``duration`` s from the current state and record every tick (see :class:`Recording`).
 
-        ``hand(sim, tick)`` gives the operator's torque on the leaders each tick; ``contact_truth``
-        also records the follower's contact torque from ``mj_contactForce`` (slower).
-        ``on_tick(sim, tick)`` runs after each step (task probes: ink, contact force) and
-        ``on_frame(sim, frame)`` whenever an animation frame is taken.
+        ``drive(sim, tick)`` moves the leaders at the start of each tick: it returns the
+        operator's torque on them, or None when it sets the follower law's reference itself (a
+        policy). ``contact_truth`` also records the follower's contact torque from
+        ``mj_contactForce`` (slower). ``on_tick(sim, tick)`` runs after each step (task probes,
+        the policy's observation); a true return ends the run there, and the recording holds the
+        ticks so far. ``on_frame(sim, frame)`` runs whenever an animation frame is taken.
+        ``warn``: a :class:`ControllerSaturationWarning` for a run whose command sat at the limit.
         """
+        # One function on purpose: the tick loop is the hot path of every demonstration and
+        # rollout, and it reads best whole (what is recorded before and after the step).
         if not np.isfinite(duration) or duration <= 0:
             raise ValueError(f"duration = {duration!r} s: expected a positive number of seconds")
         n_ticks = int(round(duration / self.config.dt))
@@ -328,39 +366,44 @@ class BilateralSim:
         frames, frame_time = [], []
         ctrl = self.controller
         time = (self.tick + np.arange(n_ticks)) * self.config.dt
-        for k in tqdm(
-            range(n_ticks), disable=not progress, desc=desc, unit="tick", mininterval=0.5
-        ):
+        bar = tqdm(total=n_ticks, disable=not progress, desc=desc, unit="tick", mininterval=0.5)
+        recorded = n_ticks
+        for k in range(n_ticks):
+            torque = drive(self, k) if drive is not None else None
             if k % frame_every == 0:
                 if on_frame is not None:
                     on_frame(self, len(frames))
                 frames.append(np.stack([d.qpos.copy() for d in self.datas]))
                 frame_time.append(self.time)
-            torque = hand(self, k) if hand is not None else None
             if contact is not None:
                 for e, data in enumerate(self.datas):
                     contact[k, e] = contact_torque(self.model, data, self.index, 1, self.geom_owner)
-            rec["theta"][k] = self.theta
             rec["theta_true"][k] = self.theta_true
             self.step(torque)
-            # Observer outputs of tick k (computed from the reading at k) and the command applied.
+            # What the law used at tick k: the encoder reading (a follower law holds its reference
+            # in the leader row), the observer outputs computed from it, and the command applied.
+            rec["theta"][k] = ctrl.theta
             rec["velocity"][k] = ctrl.velocity
             rec["tau"][k] = ctrl.tau_reac
             rec["tau_ref"][k] = ctrl.tau_ref
             hand_log[k] = self.hand_torque
-            if on_tick is not None:
-                on_tick(self, k)
+            bar.update(1)
+            if on_tick is not None and on_tick(self, k):
+                recorded = k + 1
+                break
+        bar.close()
         recording = Recording(
-            time=time,
-            hand=hand_log,
-            contact=contact,
+            time=time[:recorded],
+            hand=hand_log[:recorded],
+            contact=None if contact is None else contact[:recorded],
             frames=np.asarray(frames).reshape(len(frames), self.n_envs, self.model.nq),
             frame_time=np.asarray(frame_time, dtype=float),
             config=self.config,
-            **rec,
+            **{k: v[:recorded] for k, v in rec.items()},
         )
-        for line in recording.warnings:
-            warnings.warn(line, ControllerSaturationWarning, stacklevel=2)
+        if warn:
+            for line in recording.warnings:
+                warnings.warn(line, ControllerSaturationWarning, stacklevel=2)
         return recording
 
 

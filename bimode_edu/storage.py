@@ -1,6 +1,7 @@
 """One demonstration per HDF5 file, in ACT's episode layout (what imitation-learning tools read).
 
-Layout of ``episode_XXX.hdf5`` (all datasets float64, T samples at 1 kHz, gzip-compressed)::
+Layout of ``episode_XXX.hdf5`` (all datasets float64, T samples at the controller's rate
+``rate_hz``, 1 kHz, gzip-compressed)::
 
     /time                        (T,)     s
     /observations/qpos           (T, 5)   follower encoder angle, Joint1..Joint5 (rad)
@@ -29,10 +30,9 @@ import h5py
 import numpy as np
 
 from . import __version__
+from .artefacts import EPISODE_FORMAT
 from .files import atomic_write
 
-FORMAT = "bimode-edu-episode/1"
-RATE_HZ = 1000
 _ARRAYS = {
     "time": (),
     "observations/qpos": (5,),
@@ -63,6 +63,7 @@ class EpisodeData:
     y_phys: float
     seed: int
     stroke_times: np.ndarray  # (4,) s, the operator's plan
+    rate_hz: float  # samples per second (the controller's 1 kHz)
     plan: dict = field(repr=False)
     config_hash: str = ""
     path: Path | None = None
@@ -73,7 +74,13 @@ class EpisodeData:
 
     @property
     def dt(self) -> float:
-        return float(self.time[1] - self.time[0])
+        """Seconds between samples (the controller's period)."""
+        return 1.0 / self.rate_hz
+
+
+def sampling_rate(dt: float) -> int:
+    """Samples per second of a recording every ``dt`` s (1000 at the controller's 1 ms)."""
+    return int(round(1.0 / dt))
 
 
 def write_episode(path: str | os.PathLike, episode, config_hash: str) -> Path:
@@ -94,13 +101,18 @@ def write_episode(path: str | os.PathLike, episode, config_hash: str) -> Path:
     f = h5py.File(f"{path.name}.in-memory", "w", driver="core", backing_store=False)
     try:
         for name, value in arrays.items():
-            f.create_dataset(name, data=np.asarray(value, dtype=np.float64), compression="gzip",
-                             compression_opts=4, shuffle=True)  # fmt: skip
+            f.create_dataset(
+                name,
+                data=np.asarray(value, dtype=np.float64),
+                compression="gzip",
+                compression_opts=4,
+                shuffle=True,
+            )
         f.attrs.update(
             {
-                "format": FORMAT,
+                "format": EPISODE_FORMAT,
                 "sim": True,
-                "rate_hz": RATE_HZ,
+                "rate_hz": sampling_rate(episode.dt),
                 "y_temp": episode.plan.y_temp,
                 "y_phys": episode.plan.y_phys,
                 "seed": episode.plan.seed,
@@ -125,9 +137,9 @@ def read_episode(path: str | os.PathLike) -> EpisodeData:
         raise EpisodeFileError(f"{path}: episode file is missing")
     try:
         with h5py.File(path, "r") as f:
-            if f.attrs.get("format") != FORMAT:
+            if f.attrs.get("format") != EPISODE_FORMAT:
                 raise EpisodeFileError(
-                    f"{path}: format {f.attrs.get('format')!r}, expected {FORMAT!r}"
+                    f"{path}: format {f.attrs.get('format')!r}, expected {EPISODE_FORMAT!r}"
                 )
             missing = [a for a in _ATTRS if a not in f.attrs]
             if missing:
@@ -165,6 +177,7 @@ def read_episode(path: str | os.PathLike) -> EpisodeData:
         y_phys=float(attrs["y_phys"]),
         seed=int(attrs["seed"]),
         stroke_times=np.asarray(attrs["stroke_times"], dtype=float),
+        rate_hz=float(attrs["rate_hz"]),
         plan=json.loads(attrs["plan"]),
         config_hash=str(attrs["config_hash"]),
         path=path,

@@ -10,27 +10,13 @@ import matplotlib.pyplot as plt
 import mujoco
 import numpy as np
 
+from .directives import FORCE_NAMES, SPEED_NAMES
 from .metrics import detect_strokes
+from .plots import FOLLOWER, LEADER, level_colour, smooth
 from .robot import load_model
 from .whiteboard import SCENE, TaskGeometry
 
-LEADER, FOLLOWER = "tab:blue", "tab:orange"
-#: One colour per level 0 / 0.5 / 1 (slow..fast, weak..strong).
-LEVEL_COLOURS = {0.0: "tab:green", 0.5: "tab:olive", 1.0: "tab:red"}
-SPEED_NAMES = {0.0: "slow", 0.5: "moderate", 1.0: "fast"}
-FORCE_NAMES = {0.0: "weak", 0.5: "moderate", 1.0: "strong"}
 _CHAIN = ("link2", "link3", "link4", "link5")
-
-
-def level_colour(y: float) -> str:
-    return LEVEL_COLOURS.get(round(float(y), 2), plt.cm.viridis(float(y)))
-
-
-def smooth(x: np.ndarray, dt: float, window: float = 0.02) -> np.ndarray:
-    """Centred moving average over ``window`` s (display only: the RFOB's quantisation flicker)."""
-    n = max(1, int(round(window / dt)))
-    kernel = np.ones(n) / n
-    return np.apply_along_axis(lambda v: np.convolve(v, kernel, mode="same"), 0, x)
 
 
 class _Kinematics:
@@ -55,8 +41,10 @@ class _Kinematics:
         """(5, 2) m: the pad's outline on the board (closed), after :meth:`chain`."""
         d, g = self.data, self.geom
         c, r = d.geom_xpos[g.pad_geom], d.geom_xmat[g.pad_geom].reshape(3, 3)
-        corners = [c + sy * g.pad_half_width * r[:, 1] + sz * g.pad_half_length * r[:, 2]
-                   for sy, sz in ((1, 1), (1, -1), (-1, -1), (-1, 1), (1, 1))]  # fmt: skip
+        corners = [
+            c + sy * g.pad_half_width * r[:, 1] + sz * g.pad_half_length * r[:, 2]
+            for sy, sz in ((1, 1), (1, -1), (-1, -1), (-1, 1), (1, 1))
+        ]
         return np.array(corners)[:, :2]
 
 
@@ -85,8 +73,11 @@ def plot_episode(episode, title: str | None = None):
     axes[3].set_ylim(-5, 105)
     axes[3].set_xlabel("time (s)")
     y_t, y_p = ep.labels
-    fig.suptitle(title or f"y_temp = {y_t:g}, y_phys = {y_p:g}, seed {ep.seed}: "
-                 f"{strokes.count} strokes detected (shaded)")  # fmt: skip
+    fig.suptitle(
+        title
+        or f"y_temp = {y_t:g}, y_phys = {y_p:g}, seed {ep.seed}: "
+        f"{strokes.count} strokes detected (shaded)"
+    )
     fig.tight_layout()
     return fig
 
@@ -97,8 +88,12 @@ def plot_speed_levels(episodes: Sequence, span: float = 6.0):
     for ep in sorted(episodes, key=lambda e: -e.plan.y_temp):
         t0 = ep.stroke_times[0]
         y = ep.plan.y_temp
-        ax.plot(ep.time - t0, ep.theta[:, 1, 0], color=level_colour(y),
-                label=f"{SPEED_NAMES.get(y, f'{y:g}')} (y_temp = {y:g})")  # fmt: skip
+        ax.plot(
+            ep.time - t0,
+            ep.theta[:, 1, 0],
+            color=level_colour(y),
+            label=f"{SPEED_NAMES.get(y, f'{y:g}')} (y_temp = {y:g})",
+        )
     ax.axvspan(0, span, color="0.9", lw=0, zorder=0)
     ax.set_xlim(-1, None)
     ax.set_xlabel("time since the first stroke began (s)")
@@ -116,8 +111,9 @@ def plot_equal_time_frames(episodes: Sequence, times: Sequence[float] = tuple(ra
     """
     kin = _Kinematics()
     eps = sorted(episodes, key=lambda e: -e.plan.y_temp)
-    fig, axes = plt.subplots(len(eps), len(times), figsize=(1.5 * len(times), 1.6 * len(eps)),
-                             squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        len(eps), len(times), figsize=(1.5 * len(times), 1.6 * len(eps)), squeeze=False
+    )
     c, h = kin.geom.board_center, kin.geom.board_half
     # Drawn as seen from above and behind the robot: world -y to the right, +x (away) upwards.
     for row, ep in enumerate(eps):
@@ -125,8 +121,9 @@ def plot_equal_time_frames(episodes: Sequence, times: Sequence[float] = tuple(ra
             ax = axes[row, col]
             i = int(np.argmin(np.abs(ep.frame_time - (ep.stroke_times[0] + dt))))
             pts = kin.chain(ep.frames[i])
-            board = plt.Rectangle((-c[1] - h[1], c[0] - h[0]), 2 * h[1], 2 * h[0], fc="white",
-                                  ec="0.6")  # fmt: skip
+            board = plt.Rectangle(
+                (-c[1] - h[1], c[0] - h[0]), 2 * h[1], 2 * h[0], fc="white", ec="0.6"
+            )
             ax.add_patch(board)
             ink = ep.ink_dots[ep.ink_frames[i]]
             ax.scatter(-ink[:, 1], ink[:, 0], s=1.5, color="navy", lw=0)
@@ -165,13 +162,22 @@ def plot_force_levels(episodes: Sequence, phases: Sequence[float] = (0.0, 0.25, 
             pts = kin.chain(ep.frames[i])
             y = ep.plan.y_phys
             r = np.hypot(pts[:, 0] - kin.geom.axis[0], pts[:, 1] - kin.geom.axis[1])
-            ax.plot(r, pts[:, 2], "-o", ms=3, lw=2, alpha=0.75,
-                    color=level_colour(y), label=FORCE_NAMES.get(y, f"{y:g}"))  # fmt: skip
+            ax.plot(
+                r,
+                pts[:, 2],
+                "-o",
+                ms=3,
+                lw=2,
+                alpha=0.75,
+                color=level_colour(y),
+                label=FORCE_NAMES.get(y, f"{y:g}"),
+            )
         joint1 = ep.frames[i][kin.model.joint("follower/joint1").qposadr[0]]
         ax.axhline(kin.geom.surface_z, color="0.5", lw=3)
         ax.set_aspect("equal")
-        ax.set_title(f"{names.get(phase, f'phase {phase:g}')} (Joint1 {joint1:+.2f} rad)",
-                     fontsize=9)  # fmt: skip
+        ax.set_title(
+            f"{names.get(phase, f'phase {phase:g}')} (Joint1 {joint1:+.2f} rad)", fontsize=9
+        )
         ax.set_xlabel("distance from Joint1's axis (m)")
         if col == 0:
             ax.set_ylabel("height (m)")
@@ -180,8 +186,13 @@ def plot_force_levels(episodes: Sequence, phases: Sequence[float] = (0.0, 0.25, 
         ax = fig.add_subplot(grid[1, k * n : (k + 1) * n])
         for ep in eps:
             y = ep.plan.y_phys
-            ax.plot(ep.time - ep.stroke_times[0], smooth(ep.tau[:, 1, j], ep.dt), lw=1,
-                    color=level_colour(y), label=FORCE_NAMES.get(y, f"{y:g}"))  # fmt: skip
+            ax.plot(
+                ep.time - ep.stroke_times[0],
+                smooth(ep.tau[:, 1, j], ep.dt),
+                lw=1,
+                color=level_colour(y),
+                label=FORCE_NAMES.get(y, f"{y:g}"),
+            )
         ax.set_title(f"{name}: follower RFOB torque (20 ms mean)", fontsize=9)
         ax.set_xlabel("time since the first stroke began (s)")
         if k == 0:
@@ -196,8 +207,10 @@ def plot_level_summary(features: Sequence[dict]):
     """Temporal feature against y_temp and physical feature against y_phys (dots: trials)."""
     rows = list(features)
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
-    for ax, key, label, unit in ((axes[0], "temporal", "y_temp", "s"),
-                                 (axes[1], "physical", "y_phys", "Nm")):  # fmt: skip
+    for ax, key, label, unit in (
+        (axes[0], "temporal", "y_temp", "s"),
+        (axes[1], "physical", "y_phys", "Nm"),
+    ):
         x = np.array([r[label] for r in rows])
         y = np.array([r[key] for r in rows])
         jitter = 0.02 * (np.random.default_rng(0).random(len(x)) - 0.5)
@@ -205,8 +218,9 @@ def plot_level_summary(features: Sequence[dict]):
         levels = np.unique(x)
         means = [np.nanmean(y[x == v]) for v in levels]
         stds = [np.nanstd(y[x == v]) for v in levels]
-        ax.errorbar(levels, means, yerr=stds, fmt="o-", color="tab:red", capsize=4,
-                    label="mean ± std")  # fmt: skip
+        ax.errorbar(
+            levels, means, yerr=stds, fmt="o-", color="tab:red", capsize=4, label="mean ± std"
+        )
         ax.set_xlabel(f"commanded level {label}")
         ax.set_ylabel(f"{key} feature ({unit})")
         ax.set_xticks(levels)
@@ -232,11 +246,23 @@ def plot_demonstration_profiles(demos, span: float = 8.0):
         t = t - ep.stroke_times[0]
         m = t <= span
         y_t, y_p = ep.labels
-        axes[0].plot(t[m], follower[m, 0], color=level_colour(y_t), lw=0.8, alpha=0.7,
-                     label=None if ("t", y_t) in seen else SPEED_NAMES.get(y_t))  # fmt: skip
+        axes[0].plot(
+            t[m],
+            follower[m, 0],
+            color=level_colour(y_t),
+            lw=0.8,
+            alpha=0.7,
+            label=None if ("t", y_t) in seen else SPEED_NAMES.get(y_t),
+        )
         for ax, col in ((axes[1], 11), (axes[2], 12)):
-            ax.plot(t[m], follower[m, col], color=level_colour(y_p), lw=0.8, alpha=0.7,
-                    label=None if ("p", y_p) in seen else FORCE_NAMES.get(y_p))  # fmt: skip
+            ax.plot(
+                t[m],
+                follower[m, col],
+                color=level_colour(y_p),
+                lw=0.8,
+                alpha=0.7,
+                label=None if ("p", y_p) in seen else FORCE_NAMES.get(y_p),
+            )
         seen |= {("t", y_t), ("p", y_p)}
     axes[0].set_title("Joint1 angle by commanded speed")
     axes[0].set_ylabel("follower angle (rad)")
@@ -271,10 +297,11 @@ def plot_downsampling(ep, length: float = 0.3, velocity_joint: int = 0, torque_j
         x = ep.follower[:, col]
         ax.plot(ep.time[m], x[m], color="0.7", lw=0.8, label="1 kHz as recorded")
         ax.plot(t100[m100], x[::10][m100], "x", color="tab:red", label="every 10th sample")
-        ax.plot(t100[m100], period_mean(x, 10)[m100], "s-", color="tab:green", ms=3,
-                label="input: mean of the last 10 ms")  # fmt: skip
-        ax.plot(t100[m100], downsample(x, 10)[m100], "o-", color="tab:blue", ms=3,
-                label="target: zero-phase low-pass, every 10th")  # fmt: skip
+        for resample, style, colour, label in (
+            (period_mean, "s-", "tab:green", "input: mean of the last 10 ms"),
+            (downsample, "o-", "tab:blue", "target: zero-phase low-pass, every 10th"),
+        ):
+            ax.plot(t100[m100], resample(x, 10)[m100], style, color=colour, ms=3, label=label)
         ax.set_title(name)
         ax.set_xlabel("time (s)")
     axes[0].legend(fontsize=7)
@@ -290,8 +317,10 @@ def plot_reference_lines(reference: dict, paper: dict | None = None):
     """
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     trials = reference["trials"]
-    for ax, key, label, unit in ((axes[0], "temporal", "y_temp", "s"),
-                                 (axes[1], "physical", "y_phys", "Nm")):  # fmt: skip
+    for ax, key, label, unit in (
+        (axes[0], "temporal", "y_temp", "s"),
+        (axes[1], "physical", "y_phys", "Nm"),
+    ):
         line = reference["lines"][key]
         x = np.array([t[label] for t in trials])
         y = np.array([t[key] for t in trials])
@@ -299,14 +328,26 @@ def plot_reference_lines(reference: dict, paper: dict | None = None):
         ax.scatter(x + jitter, y, s=14, color="0.5", alpha=0.7, label="demonstrations")
         ax.plot(line["levels"], line["means"], "o", color="tab:red", ms=7, label="group means")
         xs = np.linspace(0, 1, 11)
-        ax.plot(xs, line["a"] * xs + line["b"], color="tab:red",
-                label=f"y = {line['a']:.3f} x + {line['b']:.3f} {unit}")  # fmt: skip
+        ax.plot(
+            xs,
+            line["a"] * xs + line["b"],
+            color="tab:red",
+            label=f"y = {line['a']:.3f} x + {line['b']:.3f} {unit}",
+        )
         p = (paper or {}).get(key, {})
         if "a" in p:
-            ax.plot(xs, p["a"] * xs + p["b"], "--", color="k", lw=1,
-                    label=f"paper: y = {p['a']:.3f} x + {p['b']:.3f}")  # fmt: skip
-        ax.set_title(f"{key} feature: R = {line['R']:.3f} {unit}"
-                     + (f" (paper {p['R']:.3f})" if "R" in p else ""))  # fmt: skip
+            ax.plot(
+                xs,
+                p["a"] * xs + p["b"],
+                "--",
+                color="k",
+                lw=1,
+                label=f"paper: y = {p['a']:.3f} x + {p['b']:.3f}",
+            )
+        ax.set_title(
+            f"{key} feature: R = {line['R']:.3f} {unit}"
+            + (f" (paper {p['R']:.3f})" if "R" in p else "")
+        )
         ax.set_xlabel(f"commanded level {label}")
         ax.set_ylabel(f"{key} feature ({unit})")
         ax.set_xticks(line["levels"])

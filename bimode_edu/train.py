@@ -21,14 +21,13 @@ from pathlib import Path
 import torch
 from tqdm.auto import tqdm
 
+from .artefacts import CHECKPOINT_FORMAT, cache_dir
 from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
+from .directives import LEVELS, N_CONDITIONS, level_indices
 from .files import atomic_write, check_output_dir, provenance, write_json
 from .model import BiModePolicy, PolicyConfig, losses
 from .pool import torch_threads
 from .settings import bar_disable
-
-CHECKPOINT_FORMAT = "bimode-edu-policy/4"  # 4: the decoder stream starts from its queries
-LEVELS = (0.0, 0.5, 1.0)
 
 
 def _save(path: Path, state: dict) -> None:
@@ -43,15 +42,20 @@ def resolve_device(device: str | torch.device) -> torch.device:
     try:
         dev = torch.device(device)
     except (RuntimeError, TypeError) as err:
-        raise ValueError(f"device = {device!r}: expected a torch device such as 'cpu' or 'cuda'"
-                         ) from err  # fmt: skip
-    have = ["cpu"] + (["cuda"] if torch.cuda.is_available() else []) + (
-        ["mps"] if torch.backends.mps.is_available() else [])  # fmt: skip
+        raise ValueError(
+            f"device = {device!r}: expected a torch device such as 'cpu' or 'cuda'"
+        ) from err
+    have = (
+        ["cpu"]
+        + (["cuda"] if torch.cuda.is_available() else [])
+        + (["mps"] if torch.backends.mps.is_available() else [])
+    )
     if dev.type not in have:
         raise ValueError(f"device = {device!r}: this machine has {', '.join(have)}")
     if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
-        raise ValueError(f"device = {device!r}: this machine has {torch.cuda.device_count()} "
-                         "CUDA device(s)")  # fmt: skip
+        raise ValueError(
+            f"device = {device!r}: this machine has {torch.cuda.device_count()} CUDA device(s)"
+        )
     return dev
 
 
@@ -65,8 +69,9 @@ def _device_of(model: BiModePolicy) -> torch.device:
 VAL_STRIDE = 8
 
 
-def _evaluate(model: BiModePolicy, data: ChunkDataset, batch: int = 512,
-              stride: int = VAL_STRIDE) -> dict[str, float]:  # fmt: skip
+def _evaluate(
+    model: BiModePolicy, data: ChunkDataset, batch: int = 512, stride: int = VAL_STRIDE
+) -> dict[str, float]:
     """Mean losses over every ``stride``-th sample of a dataset in eval mode (posterior mean, no
     dropout)."""
     model.eval()
@@ -118,8 +123,9 @@ def latent_commands(model: BiModePolicy, data: ChunkDataset, posterior=None) -> 
     return out
 
 
-def latent_classification(model: BiModePolicy, data: ChunkDataset, commands: torch.Tensor,
-                          posterior=None) -> dict:  # fmt: skip
+def latent_classification(
+    model: BiModePolicy, data: ChunkDataset, commands: torch.Tensor, posterior=None
+) -> dict:
     """How well z_c separates the levels: per axis, the share whose posterior-mean z_c,s is
     nearest the median (command) of its own label level, counted over every training sample
     ("per_sample") and over demonstrations, each represented by the median z_c of its samples
@@ -129,7 +135,7 @@ def latent_classification(model: BiModePolicy, data: ChunkDataset, commands: tor
 
     def accuracy(z, lab):
         nearest = (z[:, :, None] - commands[None]).abs().argmin(dim=2)  # (N, S)
-        truth = torch.round(lab * 2).long()  # levels 0, 0.5, 1 -> 0, 1, 2
+        truth = level_indices(lab)  # levels 0, 0.5, 1 -> 0, 1, 2
         return (nearest == truth).float().mean(0).tolist()
 
     episodes = owner.unique()
@@ -145,6 +151,7 @@ def make_optimizer(model: BiModePolicy) -> torch.optim.AdamW:
     return torch.optim.AdamW(model.parameters(), lr=c.lr, weight_decay=c.weight_decay, fused=True)
 
 
+@torch_threads()  # the canonical thread count for the whole run (last paragraph below)
 def train(
     config: PolicyConfig,
     dataset_dir: str | os.PathLike,
@@ -177,14 +184,6 @@ def train(
     uses :data:`~bimode_edu.pool.THREADS` intra-op threads, alone or beside others, so that a
     seed fixes it wherever it runs.
     """
-    with torch_threads():
-        return _train(config, dataset_dir, out, seed, resume, progress, eval_every,
-                      checkpoint_every, stop_after, device, episodes, report)  # fmt: skip
-
-
-def _train(config, dataset_dir, out, seed, resume, progress, eval_every, checkpoint_every,
-           stop_after, device, episodes, report) -> Path:  # fmt: skip
-    """:func:`train`'s body."""
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed = {seed!r}: expected a non-negative integer")
     dev = resolve_device(device)
@@ -194,108 +193,198 @@ def _train(config, dataset_dir, out, seed, resume, progress, eval_every, checkpo
         raise ValueError(f"{ckpt_path} exists: pass resume=True (--resume) or choose another out")
     check_output_dir(out, what="training output")
     demos = load_dataset(dataset_dir)
-    if episodes is None:
-        per_condition = len(demos) // 9
-        train_idx, val_idx = demos.split(val_per_condition=1 if per_condition >= 2 else 0,
-                                         seed=seed)  # fmt: skip
-    else:
-        train_idx, val_idx = _chosen_episodes(episodes, len(demos), dataset_dir), []
+    train_set, val_set, header = _prepare(config, demos, episodes, seed, dev, dataset_dir)
+    run = _Run(config, seed, dev, ckpt_path, header)
+    if resume and ckpt_path.exists():
+        run.restore(config, seed, demos.manifest["dataset_key"])
+    if report is not None:
+        report(run.step)
+    every = {
+        "log": max(1, config.steps // 50),  # training losses: 50 points per run
+        "eval": eval_every or max(1, config.steps // 10),  # validation: 10 (it costs a pass)
+        "checkpoint": checkpoint_every or max(1, config.steps // 10),
+    }
+    if _fit(run, config, train_set, val_set, every, stop_after, progress, report):
+        _finish(run, train_set, train_set.normalizer, demos, out)
+    return ckpt_path
+
+
+class _Run:
+    """One training run as a checkpoint holds it: the model, optimiser and sampling generator,
+    the step reached, the loss log and the wall time so far; :meth:`save` writes it."""
+
+    def __init__(
+        self, config: PolicyConfig, seed: int, dev: torch.device, path: Path, header: dict
+    ) -> None:
+        torch.manual_seed(seed)
+        self.model = BiModePolicy(config).to(dev)
+        self.optim = make_optimizer(self.model)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.step, self.log, self.wall = 0, [], 0.0
+        self.dev, self.path, self.header = dev, path, header
+
+    def save(self, final: dict | None = None) -> None:
+        dev = self.dev
+        state = {
+            **self.header,
+            "model": self.model.state_dict(),
+            "optimizer": self.optim.state_dict(),
+            "generator": self.generator.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            **({"cuda_rng": torch.cuda.get_rng_state(dev)} if dev.type == "cuda" else {}),
+            "step": self.step,
+            "log": self.log,
+            "wall_s": self.wall,
+            **(final or {}),
+        }
+        _save(self.path, state)
+
+    def restore(self, config: PolicyConfig, seed: int, dataset_key: str) -> None:
+        """Continue from the checkpoint at :attr:`path`; refused, naming what differs, if it was
+        trained with another configuration, seed, device or dataset."""
+        state = load_checkpoint(self.path)
+        theirs = {**state["config"], "seed": state["seed"]}
+        ours = {**config.to_dict(), "seed": seed}
+        differ = [
+            f"{k} {theirs.get(k)!r}, not {ours.get(k)!r}"
+            for k in {**theirs, **ours}
+            if theirs.get(k) != ours.get(k)
+        ]
+        if differ:
+            raise ValueError(f"{self.path}: cannot resume, it was trained with {'; '.join(differ)}")
+        dev = self.dev
+        if state.get("device", "cpu") != dev.type:
+            raise ValueError(
+                f"{self.path}: was trained on {state.get('device', 'cpu')}, not "
+                f"{dev.type}; resume it on the same device"
+            )
+        if state["dataset_key"] != dataset_key:
+            raise ValueError(
+                f"{self.path}: was trained on dataset {state['dataset_key']}, not {dataset_key}"
+            )
+        _load_weights(self.model, state["model"], self.path)
+        self.optim.load_state_dict(state["optimizer"])
+        self.generator.set_state(state["generator"])
+        torch.set_rng_state(state["torch_rng"])
+        if dev.type == "cuda" and "cuda_rng" in state:
+            torch.cuda.set_rng_state(state["cuda_rng"], dev)
+        self.step, self.log, self.wall = state["step"], state["log"], state["wall_s"]
+
+
+def _split(demos, episodes: Sequence[int] | None, seed: int, where: object):
+    """(training, held-out) episode indices: one demonstration per condition held out when
+    there are at least two; ``episodes`` chosen: those, nothing held out."""
+    if episodes is not None:
+        return _chosen_episodes(episodes, len(demos), where), []
+    per_condition = len(demos) // N_CONDITIONS
+    return demos.split(val_per_condition=1 if per_condition >= 2 else 0, seed=seed)
+
+
+def _prepare(config: PolicyConfig, demos, episodes, seed: int, dev: torch.device, where):
+    """(training samples, held-out samples or None, the checkpoint's header): the split, the
+    normaliser fitted on the training episodes, and what a checkpoint records of the run."""
+    train_idx, val_idx = _split(demos, episodes, seed, where)
     eps = [at_policy_rate(demos.episodes[i]) for i in train_idx]
     normalizer = Normalizer.fit([e[1] for e in eps], [e[2] for e in eps])
     train_set = ChunkDataset(demos, train_idx, config.chunk, normalizer)
     val_set = ChunkDataset(demos, val_idx, config.chunk, normalizer) if val_idx else None
+    longest = max(len(demos.episodes[i].time) * demos.episodes[i].dt for i in train_idx)
+    header = {
+        "format": CHECKPOINT_FORMAT,
+        "config": config.to_dict(),
+        "seed": seed,
+        "normalizer": normalizer.to_dict(),
+        "dataset_key": demos.manifest["dataset_key"],
+        "device": dev.type,
+        "train_episodes": train_idx,
+        "val_episodes": val_idx,
+        "longest_demonstration_s": longest,
+        **provenance(),
+    }
+    return train_set, val_set, header
 
-    torch.manual_seed(seed)
-    model = BiModePolicy(config).to(dev)
-    optim = make_optimizer(model)
-    generator = torch.Generator().manual_seed(seed)
-    step, log, wall = 0, [], 0.0
-    if resume and ckpt_path.exists():
-        state = load_checkpoint(ckpt_path)
-        theirs = {**state["config"], "seed": state["seed"]}
-        ours = {**config.to_dict(), "seed": seed}
-        differ = [f"{k} {theirs.get(k)!r}, not {ours.get(k)!r}" for k in {**theirs, **ours}
-                  if theirs.get(k) != ours.get(k)]  # fmt: skip
-        if differ:
-            raise ValueError(f"{ckpt_path}: cannot resume, it was trained with "
-                             f"{'; '.join(differ)}")  # fmt: skip
-        if state.get("device", "cpu") != dev.type:
-            raise ValueError(f"{ckpt_path}: was trained on {state.get('device', 'cpu')}, not "
-                             f"{dev.type}; resume it on the same device")  # fmt: skip
-        if state["dataset_key"] != demos.manifest["dataset_key"]:
-            raise ValueError(f"{ckpt_path}: was trained on dataset {state['dataset_key']}, "
-                             f"not {demos.manifest['dataset_key']}")  # fmt: skip
-        _load_weights(model, state["model"], ckpt_path)
-        optim.load_state_dict(state["optimizer"])
-        generator.set_state(state["generator"])
-        torch.set_rng_state(state["torch_rng"])
-        if dev.type == "cuda" and "cuda_rng" in state:
-            torch.cuda.set_rng_state(state["cuda_rng"], dev)
-        step, log, wall = state["step"], state["log"], state["wall_s"]
-    if report is not None:
-        report(step)
-    log_every = max(1, config.steps // 50)  # training losses: 50 points per run
-    eval_every = eval_every or max(1, config.steps // 10)  # validation: 10 (it costs a pass)
-    checkpoint_every = checkpoint_every or max(1, config.steps // 10)
-    header = {"format": CHECKPOINT_FORMAT, "config": config.to_dict(), "seed": seed,
-              "normalizer": normalizer.to_dict(), "dataset_key": demos.manifest["dataset_key"],
-              "device": dev.type, "train_episodes": train_idx, "val_episodes": val_idx,
-              "longest_demonstration_s": max(len(demos.episodes[i].time) * demos.episodes[i].dt
-                                             for i in train_idx),
-              **provenance()}  # fmt: skip
 
-    def checkpoint(final: dict | None = None) -> None:
-        state = {**header, "model": model.state_dict(), "optimizer": optim.state_dict(),
-                 "generator": generator.get_state(), "torch_rng": torch.get_rng_state(),
-                 **({"cuda_rng": torch.cuda.get_rng_state(dev)} if dev.type == "cuda" else {}),
-                 "step": step, "log": log, "wall_s": wall, **(final or {})}  # fmt: skip
-        _save(ckpt_path, state)
-
+def _fit(
+    run: _Run,
+    config: PolicyConfig,
+    train_set: ChunkDataset,
+    val_set: ChunkDataset | None,
+    every: dict[str, int],
+    stop_after: int | None,
+    progress: bool,
+    report,
+) -> bool:
+    """AdamW steps from ``run.step`` to ``config.steps``, logging, validating and checkpointing
+    as ``every`` says; False if ``stop_after`` ended the run first."""
+    model, optim, dev = run.model, run.optim, run.dev
     model.train()
-    bar = tqdm(total=config.steps, initial=step, disable=bar_disable(progress), desc=config.name,
-               unit="step")  # fmt: skip
-    start = time.perf_counter() - wall
+    bar = tqdm(
+        total=config.steps,
+        initial=run.step,
+        disable=bar_disable(progress),
+        desc=config.name,
+        unit="step",
+    )
+    start = time.perf_counter() - run.wall
     running: dict[str, float] = {}
-    while step < config.steps:
-        idx = torch.randint(len(train_set), (config.batch_size,), generator=generator)
+    while run.step < config.steps:
+        idx = torch.randint(len(train_set), (config.batch_size,), generator=run.generator)
         out_l = losses(model, train_set.batch(idx, dev))
         optim.zero_grad(set_to_none=True)
         out_l["loss"].backward()
         optim.step()
-        step += 1
+        run.step += 1
+        step = run.step
         for k, v in out_l.items():
             running[k] = running.get(k, 0.0) + float(v.detach())
-        if step % log_every == 0 or step == config.steps:
-            n = log_every if step % log_every == 0 else step % log_every
+        logged = step % every["log"] == 0 or step == config.steps
+        if logged:
+            n = every["log"] if step % every["log"] == 0 else step % every["log"]
             entry = {"step": step, **{f"train_{k}": v / n for k, v in running.items()}}
-            if val_set is not None and (step % eval_every == 0 or step == config.steps):
+            if val_set is not None and (step % every["eval"] == 0 or step == config.steps):
                 entry.update({f"val_{k}": v for k, v in _evaluate(model, val_set).items()})
-            log.append(entry)
+            run.log.append(entry)
             running = {}
             bar.set_postfix(loss=f"{entry['train_loss']:.3f}")
         bar.update(1)
-        if report is not None and (step % log_every == 0 or step == config.steps):
-            report(step, f"loss {log[-1]['train_loss']:.3f}")
-        if step % checkpoint_every == 0 or step == config.steps:
-            wall = time.perf_counter() - start
-            checkpoint()
+        if report is not None and logged:
+            report(step, f"loss {run.log[-1]['train_loss']:.3f}")
+        if step % every["checkpoint"] == 0 or step == config.steps:
+            run.wall = time.perf_counter() - start
+            run.save()
             if stop_after is not None and step >= stop_after and step < config.steps:
                 bar.close()
-                return ckpt_path
+                return False
     bar.close()
+    run.wall = time.perf_counter() - start
+    return True
+
+
+def _finish(run: _Run, train_set: ChunkDataset, normalizer: Normalizer, demos, out: Path) -> None:
+    """The finished run's latent commands, their classification check and the teacher-forced
+    report, saved with the weights (and the loss log in ``losses.json``)."""
+    model = run.model
+    start = time.perf_counter() - run.wall
     posterior = posterior_means(model, train_set)
     commands = latent_commands(model, train_set, posterior)
     accuracy = latent_classification(model, train_set, commands, posterior)
     final = {"latent_commands": commands, "latent_accuracy": accuracy, "levels": list(LEVELS)}
-    final["teacher_forced"] = _teacher_forced(model, normalizer, {**header, **final}, demos)
+    final["teacher_forced"] = _teacher_forced(model, normalizer, {**run.header, **final}, demos)
     model.train()
-    wall = time.perf_counter() - start
-    checkpoint(final)
-    write_json(out / "losses.json", {"log": log, "latent_accuracy": accuracy,
-                                     "latent_commands": commands.tolist(),
-                                     "teacher_forced": final["teacher_forced"], "wall_s": wall,
-                                     "config": config.to_dict(), "seed": seed})  # fmt: skip
-    return ckpt_path
+    run.wall = time.perf_counter() - start
+    run.save(final)
+    write_json(
+        out / "losses.json",
+        {
+            "log": run.log,
+            "latent_accuracy": accuracy,
+            "latent_commands": commands.tolist(),
+            "teacher_forced": final["teacher_forced"],
+            "wall_s": run.wall,
+            "config": run.model.config.to_dict(),
+            "seed": run.header["seed"],
+        },
+    )
 
 
 def _teacher_forced(model: BiModePolicy, normalizer: Normalizer, state: dict, demos) -> dict:
@@ -314,8 +403,10 @@ def _teacher_forced(model: BiModePolicy, normalizer: Normalizer, state: dict, de
 def _chosen_episodes(episodes: Sequence[int], n: int, where: object) -> list[int]:
     chosen = sorted(set(int(i) for i in episodes))
     if not chosen or chosen[0] < 0 or chosen[-1] >= n or len(chosen) != len(episodes):
-        raise ValueError(f"episodes = {list(episodes)!r}: expected distinct indices of the "
-                         f"{n} demonstrations in {where}")  # fmt: skip
+        raise ValueError(
+            f"episodes = {list(episodes)!r}: expected distinct indices of the "
+            f"{n} demonstrations in {where}"
+        )
     return chosen
 
 
@@ -346,8 +437,10 @@ def load_policy(path: str | os.PathLike, expect: str | None = None):
     if expect is not None and config.name != expect:
         raise ValueError(f"{path}: holds configuration {config.name!r}, expected {expect!r}")
     if (config.state_dim, config.action_dim) != (15, 15):
-        raise ValueError(f"{path}: state/action sizes {config.state_dim}/{config.action_dim}; "
-                         "this robot records 15 (5 joints x angle, velocity, torque)")  # fmt: skip
+        raise ValueError(
+            f"{path}: state/action sizes {config.state_dim}/{config.action_dim}; "
+            "this robot records 15 (5 joints x angle, velocity, torque)"
+        )
     if "latent_commands" not in state:
         raise ValueError(f"{path}: training did not finish (no latent commands); resume it")
     model = BiModePolicy(config)
@@ -369,24 +462,27 @@ def _load_weights(model: torch.nn.Module, weights: dict, path: str | os.PathLike
         ) from err
 
 
-def policy_dir(config: PolicyConfig, seed: int, dataset: str | os.PathLike,
-               device: str | torch.device = "cpu") -> Path:  # fmt: skip
+def policy_dir(
+    config: PolicyConfig, seed: int, dataset: str | os.PathLike, device: str | torch.device = "cpu"
+) -> Path:
     """The cache folder of this configuration and seed trained on ``dataset``: keyed by the
     policy config, the seed, the dataset folder's key, the checkpoint format and, for an
     accelerator, the device type (a CPU run keeps the key it had before devices existed)."""
     import hashlib
     import json
 
-    from .collect import cache_root
-
-    key = {"config": config.to_dict(), "seed": seed, "dataset": Path(dataset).name,
-           "format": CHECKPOINT_FORMAT}  # fmt: skip
+    key = {
+        "config": config.to_dict(),
+        "seed": seed,
+        "dataset": Path(dataset).name,
+        "format": CHECKPOINT_FORMAT,
+    }
     kind = torch.device(device).type
     if kind != "cpu":
         key["device"] = kind
     key_text = json.dumps(key, sort_keys=True)
     key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
-    return cache_root() / "policies" / f"{config.name}-{config.preset}-{key}"
+    return cache_dir("policies") / f"{config.name}-{config.preset}-{key}"
 
 
 def finished(path: str | os.PathLike) -> bool:
@@ -422,5 +518,13 @@ def ensure_policy(
             import shutil
 
             shutil.rmtree(out)
-    return train(config, dataset, out, seed=seed, resume=path.is_file(), progress=progress,
-                 device=dev, report=report)  # fmt: skip
+    return train(
+        config,
+        dataset,
+        out,
+        seed=seed,
+        resume=path.is_file(),
+        progress=progress,
+        device=dev,
+        report=report,
+    )

@@ -74,9 +74,10 @@ class TaskGeometry:
         pad = lookup(mujoco.mjtObj.mjOBJ_GEOM, "follower/pad")
         cleaner = lookup(mujoco.mjtObj.mjOBJ_BODY, "follower/cleaner")
         colliding = tuple(
-            g for g in range(model.ngeom)
+            g
+            for g in range(model.ngeom)
             if model.geom_bodyid[g] == cleaner and model.geom_contype[g] != 0
-        )  # fmt: skip
+        )
         data = mujoco.MjData(model)
         mujoco.mj_kinematics(model, data)
         center = data.geom_xpos[board].copy()
@@ -100,9 +101,13 @@ def _posture(radius: float, height: float) -> tuple[float, ...]:
     index, geom = ArmIndex.of(model), TaskGeometry.of(model)
     target = np.array([geom.axis[0] + radius, geom.axis[1], geom.surface_z + height])
     q = solve_ik(
-        model, index, target, np.array([0.0, 0.3, 0.0, 1.2, 0.0]), pitch=TOOL_PITCH,
+        model,
+        index,
+        target,
+        np.array([0.0, 0.3, 0.0, 1.2, 0.0]),
+        pitch=TOOL_PITCH,
         site=geom.pad_site,
-    )  # fmt: skip
+    )
     return tuple(q)
 
 
@@ -134,7 +139,7 @@ def ink_layout(geom: TaskGeometry | None = None) -> np.ndarray:
             rng.uniform(0.15, 0.35)
             * np.sin(2 * np.pi * rng.uniform(1.0, 3.0) * u + rng.uniform(0, 6.3))
             for _ in range(2)
-        )  # fmt: skip
+        )
         radii = 0.5 * (r0 + r1) + 0.5 * (r1 - r0) * np.clip(wave / 0.7, -1.0, 1.0)
         pts = np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1)
         # Resample at a constant spacing along the curve.

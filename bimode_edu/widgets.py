@@ -8,8 +8,8 @@ import ipywidgets as widgets
 import matplotlib.pyplot as plt
 from IPython.display import display
 
-from .plots import plot_force_balance
 from .teleop import TeleopRun, press
+from .teleop_plots import plot_force_balance
 
 
 def show_figure(output: widgets.Output, fig) -> None:
@@ -29,9 +29,14 @@ class PushExplorer(widgets.VBox):
     def __init__(self, push: float = 2.0, duration: float = 3.0) -> None:
         self.duration = duration
         self.slider = widgets.FloatSlider(
-            value=push, min=0.0, max=6.0, step=0.5, description="push (N)",
-            continuous_update=False, readout_format=".1f",
-        )  # fmt: skip
+            value=push,
+            min=0.0,
+            max=6.0,
+            step=0.5,
+            description="push (N)",
+            continuous_update=False,
+            readout_format=".1f",
+        )
         self.status = widgets.HTML()
         self.output = widgets.Output()
         self.last_run: TeleopRun | None = None
@@ -70,9 +75,16 @@ class _DirectiveSliders(widgets.VBox):
     ``runs`` counts the trials simulated.
     """
 
-    def __init__(self, y_temp: float, y_phys: float, seed: int, view: str | None,
-                 fps: float) -> None:  # fmt: skip
-        from .demonstrator import check_directive
+    def __init__(
+        self,
+        *,
+        y_temp: float = 0.5,
+        y_phys: float = 0.5,
+        seed: int = 0,
+        view: str | None = "live",
+        fps: float = 15.0,
+    ) -> None:
+        from .directives import check_directive
 
         if view not in ("static", "live", None):
             raise ValueError(f"view = {view!r}: expected 'static', 'live' or None")
@@ -106,8 +118,9 @@ class _DirectiveSliders(widgets.VBox):
         """Simulate at the sliders' directives and redraw everything."""
         from .viz import WipingScene
 
-        record, status, fig = self.run(float(self.speed.value), float(self.force.value),
-                                       int(self.seed.value))  # fmt: skip
+        record, status, fig = self.run(
+            float(self.speed.value), float(self.force.value), int(self.seed.value)
+        )
         self.runs += 1
         self.status.value = status
         show_figure(self.plot, fig)
@@ -137,10 +150,7 @@ class WipingExplorer(_DirectiveSliders):
     """Sliders that re-run a *demonstration* (the scripted operator) at the chosen directives;
     ``last_episode`` holds the latest :class:`~bimode_edu.episode.Episode`."""
 
-    def __init__(self, y_temp: float = 0.5, y_phys: float = 0.5, seed: int = 0,
-                 view: str | None = "live", fps: float = 15.0) -> None:  # fmt: skip
-        self.last_episode = None
-        super().__init__(y_temp, y_phys, seed, view, fps)
+    last_episode = None  # the latest Episode (set by each run, the first one in __init__)
 
     def run(self, y_temp: float, y_phys: float, seed: int):
         from .episode import run_episode
@@ -172,15 +182,23 @@ class DirectiveExplorer(_DirectiveSliders):
     :class:`~bimode_edu.rollout.Rollout`. Further keywords go to ``run_rollout``.
     """
 
-    def __init__(self, policy, demos=(), y_temp: float = 0.5, y_phys: float = 0.5,
-                 seed: int = 0, view: str | None = "live", fps: float = 15.0,
-                 **rollout_kwargs) -> None:  # fmt: skip
+    def __init__(
+        self,
+        policy,
+        demos=(),
+        y_temp: float = 0.5,
+        y_phys: float = 0.5,
+        seed: int = 0,
+        view: str | None = "live",
+        fps: float = 15.0,
+        **rollout_kwargs,
+    ) -> None:
         from .rollout import TrainedPolicy
 
         self.policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
         self.demos, self.rollout_kwargs = list(demos), rollout_kwargs
         self.last_rollout = None
-        super().__init__(y_temp, y_phys, seed, view, fps)
+        super().__init__(y_temp=y_temp, y_phys=y_phys, seed=seed, view=view, fps=fps)
 
     def run(self, y_temp: float, y_phys: float, seed: int):
         from .rollout import run_rollout

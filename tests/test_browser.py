@@ -37,10 +37,18 @@ BOOK_HTML = Path(os.environ.get("BIMODE_EDU_BOOK_HTML", ROOT / "book" / "_build"
 SHOTS = Path(os.environ.get("BIMODE_EDU_SCREENSHOTS", ROOT / "test-output" / "screenshots"))
 REQUIRED = os.environ.get("BIMODE_EDU_REQUIRE_BROWSER") == "1"
 #: Chromium flags: headless, as root, no GPU (WebGL falls back to SwiftShader), no phoning home.
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-                 "--enable-unsafe-swiftshader", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run",
-                 "--disable-quic"]  # fmt: skip
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
 
 
 def _missing(reason: str):
@@ -81,7 +89,9 @@ def page(browser):
     def gate(route):
         url = urlsplit(route.request.url)
         if url.scheme in ("http", "https", "ws", "wss") and url.hostname not in (
-            "127.0.0.1", "localhost"):  # fmt: skip
+            "127.0.0.1",
+            "localhost",
+        ):
             external.append(route.request.url)
             return route.abort()
         return route.continue_()
@@ -139,11 +149,14 @@ def _images_decoded(pg) -> tuple[int, list[str]]:
 
 def test_every_book_page_loads_offline_with_its_images(page, book_url):
     skip = ("search.html", "genindex.html", "index.html")  # index.html redirects to intro.html
-    pages = sorted(p.relative_to(BOOK_HTML).as_posix() for p in BOOK_HTML.rglob("*.html")
-                   if "_static" not in p.parts and p.name not in skip
-                   and p.parent.name != "cpu")  # fmt: skip
+    pages = sorted(
+        p.relative_to(BOOK_HTML).as_posix()
+        for p in BOOK_HTML.rglob("*.html")
+        if "_static" not in p.parts and p.name not in skip and p.parent.name != "cpu"
+    )
     assert {"intro.html", "results.html"} <= set(pages) and len(
-        [p for p in pages if p.startswith("notebooks/")]) == 8  # fmt: skip
+        [p for p in pages if p.startswith("notebooks/")]
+    ) == 8
     typeset = 0
     for name in pages:
         response = page.goto(f"{book_url}/{name}")
@@ -219,20 +232,36 @@ def jupyterlab(tmp_path):
     shutil.copy(ROOT / "notebooks" / "06_directives.ipynb", work)
     port, token = _free_port(), secrets.token_hex(16)
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
-    env.update(BIMODE_EDU_QUICK="1", JUPYTER_CONFIG_DIR=str(tmp_path / "config"),
-               JUPYTERLAB_SETTINGS_DIR=str(tmp_path / "settings"),
-               JUPYTERLAB_WORKSPACES_DIR=str(tmp_path / "workspaces"))  # fmt: skip
+    env.update(
+        BIMODE_EDU_QUICK="1",
+        JUPYTER_CONFIG_DIR=str(tmp_path / "config"),
+        JUPYTERLAB_SETTINGS_DIR=str(tmp_path / "settings"),
+        JUPYTERLAB_WORKSPACES_DIR=str(tmp_path / "workspaces"),
+    )
     # A fresh user: no news toast over the notebook (it would ask to fetch news from the web).
     news = tmp_path / "settings" / "@jupyterlab" / "apputils-extension"
     news.mkdir(parents=True)
     (news / "notification.jupyterlab-settings").write_text('{"fetchNews": "false"}')
     log = open(tmp_path / "jupyterlab.log", "w")  # closed in the finally below
     proc = subprocess.Popen(
-        [sys.executable, "-m", "jupyter", "lab", "--no-browser", f"--port={port}",
-         "--ip=127.0.0.1", f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={work}",
-         "--ServerApp.allow_root=True",
-         "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate"],
-        cwd=work, env=env, stdout=log, stderr=subprocess.STDOUT)  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "jupyter",
+            "lab",
+            "--no-browser",
+            f"--port={port}",
+            "--ip=127.0.0.1",
+            f"--IdentityProvider.token={token}",
+            f"--ServerApp.root_dir={work}",
+            "--ServerApp.allow_root=True",
+            "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
+        ],
+        cwd=work,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     base = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 90
@@ -242,8 +271,10 @@ def jupyterlab(tmp_path):
                 break
             except OSError:
                 if proc.poll() is not None or time.monotonic() > deadline:
-                    pytest.fail("JupyterLab did not start:\n" + (tmp_path / "jupyterlab.log")
-                                .read_text()[-3000:])  # fmt: skip
+                    pytest.fail(
+                        "JupyterLab did not start:\n"
+                        + (tmp_path / "jupyterlab.log").read_text()[-3000:]
+                    )
                 time.sleep(0.5)
         yield base, token
     finally:
@@ -280,9 +311,11 @@ def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
     while True:
         prompts = page.evaluate(
             "() => [...document.querySelectorAll('.jp-CodeCell .jp-InputPrompt')]"
-            ".map(p => p.textContent)")  # fmt: skip
-        raised = [o for o in page.locator(".jp-OutputArea-output").all_inner_texts()
-                  if "Traceback" in o]  # fmt: skip
+            ".map(p => p.textContent)"
+        )
+        raised = [
+            o for o in page.locator(".jp-OutputArea-output").all_inner_texts() if "Traceback" in o
+        ]
         done = prompts and all(re.search(r"\[\d+\]", p) for p in prompts)
         if select.count() and select.first.is_visible():
             select.first.click()
@@ -291,11 +324,14 @@ def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
         time.sleep(2.0)
     if not done or raised:
         _shot(page, "lab_failed")
-        pytest.fail(f"the notebook did not run through (prompts {prompts}): "
-                    f"{raised[0][-2000:] if raised else 'timed out'}")  # fmt: skip
+        pytest.fail(
+            f"the notebook did not run through (prompts {prompts}): "
+            f"{raised[0][-2000:] if raised else 'timed out'}"
+        )
 
-    cell = page.locator(".jp-CodeCell", has=page.locator(".widget-slider",
-                                                           has_text="force y_phys")).last
+    cell = page.locator(
+        ".jp-CodeCell", has=page.locator(".widget-slider", has_text="force y_phys")
+    ).last
     slider = cell.locator(".widget-slider", has_text="force y_phys")
     slider.scroll_into_view_if_needed()
     readout = slider.locator(".widget-readout")
@@ -324,8 +360,10 @@ def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
     assert float(after_value) < 0.5, f"the slider reads {after_value} after the drag"
     assert after_status != before_status
     # z_c's physical component follows the force directive.
-    zc = [float(s.split("z_c = (")[1].split(")")[0].split(",")[1]) for s in
-          (before_status, after_status)]  # fmt: skip
+    zc = [
+        float(s.split("z_c = (")[1].split(")")[0].split(",")[1])
+        for s in (before_status, after_status)
+    ]
     assert zc[0] != zc[1], (before_status, after_status)
     # The status line is set before the figure is redrawn: give the plot a moment to follow.
     deadline = time.monotonic() + 60

@@ -37,10 +37,10 @@ def test_bench_json(capsys):
     assert result["controller_overhead_ratio"] == pytest.approx(ratio)
 
 
-def test_bench_rollout_figures(quick_run):
-    from bimode_edu.bench import rollout_figures
+def test_bench_rollout_timings(quick_run):
+    from bimode_edu.bench import rollout_timings
 
-    result = rollout_figures(quick_run[1])
+    result = rollout_timings(quick_run[1])
     assert {"rollout_1_wall_s", "rollout_45_wall_s"} <= set(result)
     assert all(v > 0 for v in result.values())
 
@@ -72,8 +72,13 @@ def test_teleop_writes_plots_html_and_metrics(tmp_path, capsys):
     out = tmp_path / "teleop"
     assert main(["teleop", "--quick", "--no-progress", "--out", str(out)]) == 0
     names = {p.name for p in out.iterdir()}
-    assert {"tracking.png", "force_balance.png", "teleop_free.html", "teleop_press.html",
-            "metrics.json"} <= names  # fmt: skip
+    assert {
+        "tracking.png",
+        "force_balance.png",
+        "teleop_free.html",
+        "teleop_press.html",
+        "metrics.json",
+    } <= names
     assert not [n for n in names if n.endswith(".tmp")], "no temporary files are left behind"
     metrics = json.loads((out / "metrics.json").read_text())
     assert max(metrics["free_motion"]["tracking_rms_rad"]) <= 0.01
@@ -125,8 +130,9 @@ def test_wipe_writes_plot_html_and_summary(tmp_path, capsys):
     assert summary["operator"]["seed"] == 0
 
 
-@pytest.mark.parametrize(("flag", "value", "name"), [("--speed", "1.2", "y_temp"),
-                                                      ("--force", "nan", "y_phys")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("flag", "value", "name"), [("--speed", "1.2", "y_temp"), ("--force", "nan", "y_phys")]
+)
 def test_wipe_rejects_bad_directives(flag, value, name, capsys, tmp_path):
     assert main(["wipe", flag, value, "--out", str(tmp_path / "x")]) == 2
     assert f"{name} = " in capsys.readouterr().err
@@ -135,24 +141,16 @@ def test_wipe_rejects_bad_directives(flag, value, name, capsys, tmp_path):
 
 def test_train_cli_rejects_unknown_configuration_and_preset(capsys):
     assert main(["train", "--config", "bimodal", "--preset", "quick"]) == 2
-    assert "configuration 'bimodal'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--config" in err and "'bimodal'" in err and "'bimode'" in err  # the choices named
     assert main(["train", "--preset", "tpu"]) == 2
-    assert "preset 'tpu'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--preset" in err and "'tpu'" in err and "'cpu'" in err
 
 
 def test_train_cli_quick_run(small, tmp_path, capsys):
     out = tmp_path / "run"
-    args = [
-        "train",
-        "--preset",
-        "quick",
-        "--steps",
-        "12",
-        "--dataset",
-        str(small),
-        "--out",
-        str(out),
-    ]
+    args = [*"train --preset quick --steps 12".split(), "--dataset", str(small), "--out", str(out)]
     assert main([*args, "--no-progress"]) == 0
     assert "latent levels recovered" in capsys.readouterr().out
     assert (out / "checkpoint.pt").is_file() and (out / "losses.json").is_file()
@@ -169,8 +167,8 @@ def test_ctrl_c_during_collect_ends_in_one_line_and_the_same_command_finishes(tm
     import time
 
     out = tmp_path / "demos"
-    command = [sys.executable, "-m", "bimode_edu.cli", "collect", "--out", str(out),
-               "--demos-per-condition", "1", "--jobs", "2"]  # fmt: skip
+    cli = [sys.executable, "-m", "bimode_edu.cli"]
+    command = [*cli, "collect", "--out", str(out), *"--demos-per-condition 1 --jobs 2".split()]
     env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
     proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
@@ -216,8 +214,22 @@ def test_the_wheel_records_its_commit(tmp_path):
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True)
     if shutil.which("git") is None or head.returncode != 0:
         pytest.skip("not built from a git checkout")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
-                    "-w", str(tmp_path), str(root)], check=True, capture_output=True)  # fmt: skip
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "-q",
+            "--no-deps",
+            "--no-build-isolation",
+            "-w",
+            str(tmp_path),
+            str(root),
+        ],
+        check=True,
+        capture_output=True,
+    )
     (wheel,) = tmp_path.glob("bimode_edu-*.whl")
     with zipfile.ZipFile(wheel) as z:
         recorded = z.read("bimode_edu/_commit.txt").decode().split()

@@ -97,3 +97,16 @@ def test_a_trial_is_bit_identical_alone_batched_and_repeated():
     other_seed = run_episode(1.0, 0.5, seed=4, fps=1.0)
     n = min(len(alone.time), len(other_seed.time))
     assert not np.array_equal(alone.theta[:n], other_seed.theta[:n])
+
+
+def test_a_seed_draws_the_person_and_the_start_pose_whatever_the_directives():
+    from bimode_edu.whiteboard import initial_pose
+
+    for seed in (0, 7):
+        person = op.draw_operator(seed)
+        for y in ((0.0, 1.0), (1.0, 0.0), (0.3, 0.6)):
+            plan = op.plan_trial(*y, seed)
+            assert plan.amplitude == person.amplitude and plan.radius == person.radius
+            assert (op.start_pose(seed) == initial_pose(-plan.amplitude)).all()
+    with pytest.raises(ValueError, match="seed = -1"):
+        op.start_pose(-1)

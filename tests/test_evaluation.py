@@ -12,7 +12,7 @@ import pytest
 from bimode_edu import evaluation as ev
 from bimode_edu.cli import main
 from bimode_edu.dataset import load_dataset
-from bimode_edu.episode import LEVELS
+from bimode_edu.directives import LEVELS
 from bimode_edu.metrics import reference_lines
 from bimode_edu.train import load_checkpoint
 

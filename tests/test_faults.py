@@ -47,9 +47,15 @@ def no_work(monkeypatch):
     import bimode_edu.teleop as teleop
     import bimode_edu.train as train
 
-    heavy = [(episode, "run_episode"), (episode, "run_episodes"), (collect, "ensure_dataset"),
-             (train, "ensure_policy"), (train, "train"), (reproduce, "reproduce"),
-             (teleop, "free_motion")]  # fmt: skip
+    heavy = [
+        (episode, "run_episode"),
+        (episode, "run_episodes"),
+        (collect, "ensure_dataset"),
+        (train, "ensure_policy"),
+        (train, "train"),
+        (reproduce, "reproduce"),
+        (teleop, "free_motion"),
+    ]
     for module, name in heavy:
         monkeypatch.setattr(module, name, started)
     monkeypatch.setattr(collect, "_run_batch", started)
@@ -81,8 +87,9 @@ def test_an_out_that_is_a_file_is_refused_before_any_work(argv, tmp_path, capsys
     ("fault", "reason"),
     [(errno.EROFS, "Read-only file system"), (errno.EACCES, "Permission denied")],
 )
-@pytest.mark.parametrize("argv", [["wipe"], ["collect"], ["train", "--preset", "quick"]],
-                         ids=lambda a: a[0])  # fmt: skip
+@pytest.mark.parametrize(
+    "argv", [["wipe"], ["collect"], ["train", "--preset", "quick"]], ids=lambda a: a[0]
+)
 def test_an_out_that_cannot_be_written_is_refused_before_any_work(
     argv, fault, reason, tmp_path, monkeypatch, capsys, no_work
 ):
@@ -156,8 +163,9 @@ def _mount_tmpfs(where: Path, size: str) -> bool:
     if os.geteuid() != 0 or not sys.platform.startswith("linux") or not shutil.which("mount"):
         return False
     where.mkdir(parents=True, exist_ok=True)
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
-                          capture_output=True)  # fmt: skip
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)], capture_output=True
+    )
     return done.returncode == 0
 
 
@@ -171,11 +179,10 @@ def test_a_disk_that_fills_up_during_collect_on_a_real_tmpfs(jobs, tmp_path):
     try:
         out = mnt / "demos"
         env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "bimode_edu.cli", "collect", "--out", str(out),
-             "--demos-per-condition", "1", "--jobs", jobs, "--no-progress"],
-            env=env, stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
+        cli = [sys.executable, "-m", "bimode_edu.cli"]
+        options = ["--demos-per-condition", "1", "--jobs", jobs, "--no-progress"]
+        command = [*cli, "collect", "--out", str(out), *options]
+        proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 60
         while not (out / "plan.json").exists() and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -207,8 +214,9 @@ def test_a_disk_that_fills_up_during_collect_on_a_real_tmpfs(jobs, tmp_path):
         (["wipe", "--seed", "two"], "--seed", 0),
     ],
 )
-def test_zero_and_negative_counts_are_refused_with_the_allowed_range(argv, argument, minimum,
-                                                                     capsys, no_work):  # fmt: skip
+def test_zero_and_negative_counts_are_refused_with_the_allowed_range(
+    argv, argument, minimum, capsys, no_work
+):
     assert main(argv) == 2
     line = _one_line(capsys.readouterr().err)
     assert f"argument {argument}:" in line and f"expected an integer >= {minimum}" in line
@@ -225,8 +233,9 @@ def test_a_time_limit_that_is_not_positive_is_refused_before_anything_is_built(
     assert not (tmp_path / "cache").exists() and not (tmp_path / "r").exists()
 
 
-def test_an_unknown_device_is_refused_before_the_dataset_is_collected(tmp_path, monkeypatch,
-                                                                      capsys):  # fmt: skip
+def test_an_unknown_device_is_refused_before_the_dataset_is_collected(
+    tmp_path, monkeypatch, capsys
+):
     monkeypatch.setenv("BIMODE_EDU_CACHE", str(tmp_path / "cache"))
     for argv in (["train", "--device", "tpu"], ["reproduce", "--device", "tpu"]):
         assert main([*argv, "--out", str(tmp_path / "t"), "--no-progress"]) == 2
@@ -246,12 +255,13 @@ def test_library_collect_refuses_zero_jobs(tmp_path):
 
 def test_resume_with_nothing_to_resume_says_so_and_trains_from_scratch(small, tmp_path, capsys):
     out = tmp_path / "run"
-    argv = ["train", "--preset", "quick", "--steps", "3", "--dataset", str(small), "--out",
-            str(out), "--resume", "--no-progress"]  # fmt: skip
+    argv = "train --preset quick --steps 3 --resume --no-progress".split()
+    argv += ["--dataset", str(small), "--out", str(out)]
     assert main(argv) == 0
     err = capsys.readouterr().err
-    assert f"--resume: {out} holds no checkpoint.pt, so nothing to resume; training from step 0" \
-        in err
+    assert (
+        f"--resume: {out} holds no checkpoint.pt, so nothing to resume; training from step 0" in err
+    )
     assert (out / "checkpoint.pt").is_file()
 
 
@@ -260,8 +270,8 @@ def test_a_resume_refusal_names_the_fields_that_differ(quick_run, small, tmp_pat
     out = tmp_path / "run"
     out.mkdir()
     shutil.copy(path, out / "checkpoint.pt")
-    argv = ["train", "--preset", "quick", "--steps", "7", "--seed", "3", "--resume", "--out",
-            str(out), "--dataset", str(small), "--no-progress"]  # fmt: skip
+    argv = "train --preset quick --steps 7 --seed 3 --resume --no-progress".split()
+    argv += ["--out", str(out), "--dataset", str(small)]
     assert main(argv) == 2
     line = _one_line(capsys.readouterr().err)
     assert f"{out / 'checkpoint.pt'}: cannot resume, it was trained with" in line
@@ -292,11 +302,12 @@ def mismatched(quick_run, tmp_path) -> Path:
 
 
 @pytest.mark.parametrize("command", ["evaluate", "rollout"])
-def test_a_checkpoint_whose_weights_do_not_fit_its_config(command, mismatched, small, tmp_path,
-                                                          capsys):  # fmt: skip
+def test_a_checkpoint_whose_weights_do_not_fit_its_config(
+    command, mismatched, small, tmp_path, capsys
+):
     out = tmp_path / "out"
-    argv = [command, "--checkpoint", str(mismatched), "--dataset", str(small), "--out", str(out),
-            "--no-progress"]  # fmt: skip
+    paths = ["--checkpoint", str(mismatched), "--dataset", str(small), "--out", str(out)]
+    argv = [command, *paths, "--no-progress"]
     assert main(argv) == 2
     line = _one_line(capsys.readouterr().err)
     assert f"{mismatched}: its weights do not fit its stored configuration (size mismatch" in line
@@ -351,15 +362,17 @@ def test_a_saturating_controller_is_reported_in_the_recording_and_metrics(tmp_pa
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 def test_collect_workers_die_with_a_killed_parent(tmp_path):
     env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
-    proc = subprocess.Popen([sys.executable, "-m", "bimode_edu.cli", "collect", "--out",
-                             str(tmp_path / "demos"), "--demos-per-condition", "1", "--jobs", "2",
-                             "--no-progress"], env=env, stderr=subprocess.DEVNULL)  # fmt: skip
+    cli = [sys.executable, "-m", "bimode_edu.cli"]
+    options = "--demos-per-condition 1 --jobs 2 --no-progress".split()
+    command = [*cli, "collect", "--out", str(tmp_path / "demos"), *options]
+    proc = subprocess.Popen(command, env=env, stderr=subprocess.DEVNULL)
     workers: list[str] = []
     deadline = time.monotonic() + 60
     while len(workers) < 2 and time.monotonic() < deadline:  # the two workers (and a tracker)
         time.sleep(0.2)
-        found = subprocess.run(["pgrep", "-f", "-P", str(proc.pid), "multiprocessing"],
-                               capture_output=True, text=True)  # fmt: skip
+        found = subprocess.run(
+            ["pgrep", "-f", "-P", str(proc.pid), "multiprocessing"], capture_output=True, text=True
+        )
         workers = found.stdout.split()
     assert len(workers) >= 2, "the pool did not start"
     os.kill(proc.pid, signal.SIGKILL)

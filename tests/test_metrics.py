@@ -14,8 +14,8 @@ from bimode_edu.metrics import (
     mde_terms_original,
     physical_feature,
     slope_ratio,
+    stroke_completion_rate,
     summarise_levels,
-    task_success_rate,
     temporal_feature,
 )
 
@@ -156,7 +156,7 @@ def test_line_through_group_means_and_the_range_of_individual_trials():
     assert result["mde"] == pytest.approx(2.0 / line.spread)
 
 
-def test_task_success_rate():
-    assert task_success_rate([3, 3, 4, 2]) == 0.75
+def test_stroke_completion_rate():
+    assert stroke_completion_rate([3, 3, 4, 2]) == 0.75
     with pytest.raises(ValueError, match="no trials"):
-        task_success_rate([])
+        stroke_completion_rate([])

@@ -10,7 +10,7 @@ import pytest
 
 from bimode_edu import results
 from bimode_edu.cli import main
-from bimode_edu.reproduce import QUICK_NOTE, Plan, load_results
+from bimode_edu.reproduce import QUICK_NOTE, Experiment, load_results
 from bimode_edu.train import load_checkpoint
 
 REFERENCE = {
@@ -66,9 +66,9 @@ def test_evaluations_against_different_references_are_refused():
 
 def test_plan_rejects_bad_presets_and_seeds(capsys):
     with pytest.raises(ValueError, match="preset 'huge'"):
-        Plan("huge")
+        Experiment("huge")
     with pytest.raises(ValueError, match="seeds = 0"):
-        Plan("quick", 0)
+        Experiment("quick", 0)
     assert main(["reproduce", "--preset", "quick", "--seeds", "0", "--no-progress"]) == 2
     assert "argument --seeds: 0: expected an integer >= 1" in capsys.readouterr().err
 
@@ -98,15 +98,17 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
     for name in ("table.json", "metrics.json", "provenance.json"):  # standard JSON: no NaN
         json.loads((folder / name).read_text(), parse_constant=pytest.fail)
     record = load_results(folder)
-    assert [r["configuration"] for r in record["rows"]] == list(results.LABELS)
+    assert [r["configuration"] for r in record["rows"]] == list(results.DISPLAY_NAMES)
     # A panel with nothing to draw says so in its title (quick policies rarely wipe).
     from bimode_edu.results_plots import plot_seed_spread
 
     fig = plot_seed_spread(record)
     panels = [(a, m) for a in ("physical", "temporal") for m in ("mde", "slope_ratio")]
     for ax, (axis, metric) in zip(fig.axes, panels, strict=True):
-        empty = not any(np.isfinite(np.asarray(r[axis][metric]["per_seed"], float)).any()
-                        for r in record["rows"])  # fmt: skip
+        empty = not any(
+            np.isfinite(np.asarray(r[axis][metric]["per_seed"], float)).any()
+            for r in record["rows"]
+        )
         assert ("nothing measured" in ax.get_title()) == empty, ax.get_title()
     prov = record["provenance"]
     assert set(prov["stages"]) == {"dataset", "train", "evaluate", "unseen", "showcase", "report"}
@@ -132,8 +134,8 @@ def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
     import time
 
     env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
-    command = [sys.executable, "-m", "bimode_edu.cli", "reproduce", "--preset", "quick",
-               "--out", str(tmp_path / "results")]  # fmt: skip
+    cli = [sys.executable, "-m", "bimode_edu.cli"]
+    command = [*cli, "reproduce", "--preset", "quick", "--out", str(tmp_path / "results")]
     proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
     policies = tmp_path / "cache" / "policies"
     deadline = time.monotonic() + 120
@@ -152,8 +154,10 @@ def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
     for path in policies.glob("*/checkpoint.pt"):
         state = load_checkpoint(path)
         if 0 < state["step"] < state["config"]["steps"]:
-            stopped.append(f"train: resuming {state['config']['name']} seed {state['seed']} from "
-                           f"{state['step']} / {state['config']['steps']}")  # fmt: skip
+            stopped.append(
+                f"train: resuming {state['config']['name']} seed {state['seed']} from "
+                f"{state['step']} / {state['config']['steps']}"
+            )
     assert stopped, "the signal came when no training was midway"
     again = subprocess.run(command, env=env, capture_output=True, text=True)
     assert again.returncode == 0, again.stderr

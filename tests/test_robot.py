@@ -42,8 +42,12 @@ def test_scene_settings():
 
 def test_joint_limits_are_published():
     m = load_model()
-    expected = {"joint1": (-3.14159, 3.14159), "joint2": (-1.5, 1.5), "joint3": (-1.5, 1.4),
-                "joint4": (-1.7, 1.97)}  # fmt: skip
+    expected = {
+        "joint1": (-3.14159, 3.14159),
+        "joint2": (-1.5, 1.5),
+        "joint3": (-1.5, 1.4),
+        "joint4": (-1.7, 1.97),
+    }
     for arm in ARMS:
         for joint, rng in expected.items():
             np.testing.assert_allclose(m.joint(f"{arm}/{joint}").range, rng, atol=1e-5)
@@ -78,7 +82,8 @@ def test_home_gravity_matches_the_published_masses():
 
 
 def test_home_gravity_without_fingers_is_the_design_sanity_value():
-    """DESIGN.md's -0.44 / -0.36 Nm counts links 2-5 only (the fingers add about 0.15 Nm)."""
+    """The design brief's sanity values at home, -0.44 / -0.36 Nm on Joint2 / Joint3, count links
+    2-5 only (the fingers add about 0.15 Nm)."""
     m = load_model()
     for arm in ARMS:
         for finger in ("finger_l", "finger_r"):
@@ -125,10 +130,20 @@ def test_wheel_ships_the_assets(tmp_path):
     if not (root / "pyproject.toml").is_file():
         pytest.skip("not running from a source checkout")
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", str(root), "--no-deps", "--no-build-isolation",
-         "-q", "-w", str(tmp_path)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            str(root),
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp_path),
+        ],
         check=True,
-    )  # fmt: skip
+    )
     (wheel,) = tmp_path.glob("bimode_edu-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert "bimode_edu/assets/omx_arm.xml" in names

@@ -11,7 +11,7 @@ import os
 
 import pytest
 
-from bimode_edu.episode import LEVELS
+from bimode_edu.directives import LEVELS
 from bimode_edu.rollout import TrainedPolicy, rollout_grid, summarise_rollouts
 
 CHECKPOINT = os.environ.get("BIMODE_EDU_CPU_CHECKPOINT")

@@ -10,17 +10,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from bimode_edu.directives import LEVELS
 from bimode_edu.episode import joint_limit_fraction
 from bimode_edu.metrics import summarise_levels
 
-LEVELS = (0.0, 0.5, 1.0)
 TARGET_STROKE_S = {0.0: 6.0, 0.5: 4.0, 1.0: 2.0}
-#: Path tolerance across force levels (same seed and speed): Joint1 half-sweep within 2 %, the
-#: Joint2-4 posture within 5 mrad (about 1 mm at the pad).
-# Path tolerance across force levels (same seed and speed). The hand (K = 20 Nm/rad on Joint1)
-# lags its target by the pad's friction torque over K, mu F r / K: up to 13 mrad (3 % of the
-# half-sweep) at the strongest press; a quick reversal leaves it no time to catch up at the ends,
-# so a firmer press sweeps a little less (measured: at most 2.8 % at the fast pace).
+#: Path tolerance across force levels (same seed and speed): Joint1 half-sweep within 4 %, the
+#: Joint2-4 posture within 5 mrad (about 1 mm at the pad). The hand (K = 20 Nm/rad on Joint1)
+#: lags its target by the pad's friction torque over K, mu F r / K: up to 13 mrad (3 % of the
+#: half-sweep) at the strongest press; a quick reversal leaves it no time to catch up at the
+#: ends, so a firmer press sweeps a little less (measured: at most 2.8 % at the fast pace).
 AMPLITUDE_TOL, POSTURE_TOL = 0.04, 0.005
 
 

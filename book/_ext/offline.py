@@ -24,8 +24,16 @@ from sphinx.util import logging
 logger = logging.getLogger(__name__)
 
 #: Attributes that make the browser fetch something when the page is shown.
-LOADED = {("img", "src"), ("iframe", "src"), ("script", "src"), ("video", "src"),
-          ("audio", "src"), ("source", "src"), ("embed", "src"), ("link", "href")}  # fmt: skip
+LOADED = {
+    ("img", "src"),
+    ("iframe", "src"),
+    ("script", "src"),
+    ("video", "src"),
+    ("audio", "src"),
+    ("source", "src"),
+    ("embed", "src"),
+    ("link", "href"),
+}
 
 
 class _References(HTMLParser):
@@ -71,6 +79,7 @@ def _check(app, exc) -> None:
 
 def _drop_thebe(app, pagename, templatename, context, doctree) -> None:
     """Remove sphinx-thebe's scripts (its configuration with the CDN address, and its loader)."""
+
     def is_thebe(js) -> bool:
         name = str(getattr(js, "filename", "") or "")
         body = str(getattr(js, "attributes", {}).get("body", ""))
