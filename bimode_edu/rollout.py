@@ -121,10 +121,13 @@ class TrainedPolicy:
         return self.config.chunk
 
     def latent(self, y_temp: float, y_phys: float) -> np.ndarray:
-        """z_c (S,) for a directive in [0, 1]^2: piecewise-linear between the level medians
+        """z_c (S,) for a directive in [0, 1]^2 (checked): :meth:`command`."""
+        return self.command(check_directive("y_temp", y_temp), check_directive("y_phys", y_phys))
+
+    def command(self, y_temp: float, y_phys: float) -> np.ndarray:
+        """z_c (S,) for a directive already checked: piecewise-linear between the level medians
         (held at the nearest level with a command beyond the ones trained on)."""
-        y = (check_directive("y_temp", y_temp), check_directive("y_phys", y_phys))
-        return interpolate_command(self.commands, y, self.levels)
+        return interpolate_command(self.commands, (y_temp, y_phys), self.levels)
 
     @torch.no_grad()
     def predict(self, state: np.ndarray, z_c: np.ndarray) -> np.ndarray:
@@ -482,8 +485,8 @@ def run_rollouts(
     policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
     if not trials:
         raise ValueError("trials is empty: expected at least one (y_temp, y_phys, seed)")
-    trials = [_checked(t) for t in trials]
-    z_c = np.stack([policy.latent(y_temp, y_phys) for y_temp, y_phys, _ in trials])  # (B, S)
+    trials = [_checked(t) for t in trials]  # each directive checked once, here
+    z_c = np.stack([policy.command(yt, yp) for yt, yp, _ in trials])  # (B, S)
     ChunkExecutor(1, policy.chunk, execution, ensemble_m)  # bad options fail before the sim
     limit = _run_limit(policy, duration, time_limit)
 
