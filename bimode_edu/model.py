@@ -63,13 +63,7 @@ PRESETS = {
         dec_layers=3,
         chunk=50,
         batch_size=32,
-        # 5000 steps, not 6000: a sixth less training time for the same held-out fit (bimode,
-        # seed 0: held-out reconstruction L1 0.090 after 5000 steps, 0.096 after 6000; chunk
-        # ratios 0.96 / 1.12 / 0.92 against 0.97 / 1.14 / 0.98) and the same closed loop on the
-        # rollout seeds 100-104 that the evaluation never uses (45/45 both; temporal MDE 0.053
-        # against 0.152, physical 0.064 against 0.073). Its teacher-forced press is a little
-        # weaker (ratio 0.47 against 0.58 at the strong command).
-        steps=5000,
+        steps=6000,
         # The paper's 1e-4 is for its 51 M-parameter model; this 0.5 M one is still far from
         # converged with it after 6000 steps (held-out L1 0.101 against 0.097, and chunks that
         # move less; seed 0, bimode). Chosen on held-out demonstrations, never on the rollouts.
