@@ -407,6 +407,8 @@ def _reproduce(args: argparse.Namespace) -> int:
         "wall time by stage: "
         + ", ".join(
             f"{k} {v['wall_s']:.0f} s ({v['from_cache']}/{v['items']} cached)"
+            if "ran_beside" not in v
+            else f"{k} beside {v['ran_beside']} ({v['from_cache']}/{v['items']} cached)"
             for k, v in stages.items()
         )
     )

@@ -454,13 +454,19 @@ def ensure_evaluation(
 def ensure_unseen(
     checkpoint: str | os.PathLike,
     dataset: str | os.PathLike,
-    trained_rows: Sequence[dict],
+    trained_rows: Sequence[dict] | None = None,
     settings: EvaluationSettings | None = None,
     progress: bool = False,
 ) -> dict:
-    """:func:`unseen_levels`, cached as :func:`ensure_evaluation` is."""
+    """:func:`unseen_levels`, cached as :func:`ensure_evaluation` is. ``trained_rows``: the rows
+    of this checkpoint's evaluation with these settings; default: :func:`ensure_evaluation`'s
+    (read only when the study is not cached)."""
     settings = settings or EvaluationSettings()
-    return _cached(
-        evaluation_path(checkpoint, dataset, settings, "unseen"),
-        lambda: unseen_levels(checkpoint, dataset, trained_rows, settings, progress=progress),
-    )
+
+    def compute() -> dict:
+        rows = trained_rows
+        if rows is None:
+            rows = ensure_evaluation(checkpoint, dataset, settings)["rows"]
+        return unseen_levels(checkpoint, dataset, rows, settings, progress=progress)
+
+    return _cached(evaluation_path(checkpoint, dataset, settings, "unseen"), compute)

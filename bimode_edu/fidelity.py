@@ -35,8 +35,10 @@ from .robot import N_JOINTS
 
 #: Horizons (s after the state) of the displacement ratios.
 HORIZONS_S = (0.1, 0.5)
-#: States per forward pass (a batch of this size is a few MB in the cpu preset).
-BATCH = 1024
+#: States per forward pass. In the cpu preset 256 keeps a pass's activations in a core's cache:
+#: the teacher-forced report takes 7 s instead of 9 s at 1024, with the same chunks bit for bit
+#: (at 128 the matrix kernels round differently).
+BATCH = 256
 
 
 class ChunkPredictor(Protocol):

@@ -5,11 +5,13 @@ configuration; a stopped run continues where it was):
 
 1. ``dataset``: the 45 demonstrations (9 in the quick preset), :func:`collect.ensure_dataset`;
 2. ``train``: the four configurations x the training seeds, :func:`train.ensure_policy`;
-3. ``evaluate``: 9 conditions x rollouts of every checkpoint, :func:`evaluation.ensure_evaluation`;
-4. ``unseen``: Bi-MoDe at never-demonstrated directives, :func:`evaluation.ensure_unseen`;
-5. ``showcase``: Bi-MoDe rollouts for the joint-profile figure and one meshcat HTML per force
-   level;
-6. ``report``: ``results/<preset>/``: Table II (markdown, JSON), figures, provenance.
+3. ``evaluate``: 9 conditions x rollouts of every checkpoint, :func:`evaluation.ensure_evaluation`,
+   and in the same pool (recorded as stages of their own, "ran_beside" it):
+
+   * ``unseen``: Bi-MoDe at never-demonstrated directives, :func:`evaluation.ensure_unseen`;
+   * ``showcase``: Bi-MoDe rollouts for the joint-profile figure and one meshcat HTML per force
+     level;
+4. ``report``: ``results/<preset>/``: Table II (markdown, JSON), figures, provenance.
 """
 
 from __future__ import annotations
@@ -150,6 +152,16 @@ class _Stages:
         bar.close()
         self.record[name]["wall_s"] = time.perf_counter() - self._t
 
+    def beside(self, name: str, host: str, compute_s: list[float], from_cache: int) -> None:
+        """A stage whose products were made in ``host``'s pool: its wall time is the host's."""
+        self.record[name] = {
+            "wall_s": self.record[host]["wall_s"],
+            "items": len(compute_s),
+            "from_cache": from_cache,
+            "compute_s": float(sum(compute_s)),
+            "ran_beside": host,
+        }
+
 
 def _showcase(checkpoint: Path, dataset: Path, settings: EvaluationSettings, progress: bool):
     """Bi-MoDe rollouts at :data:`SHOWCASE` (cached): Joint2/3 traces and meshcat HTMLs."""
@@ -220,9 +232,10 @@ def _evaluate_job(checkpoint: str, dataset: str, settings: EvaluationSettings, r
     return ensure_evaluation(checkpoint, dataset, settings)
 
 
-def _unseen_job(checkpoint: str, dataset: str, rows, settings: EvaluationSettings, report=None):
-    """Worker: the unseen-level study of one checkpoint (cached)."""
-    return ensure_unseen(checkpoint, dataset, rows, settings)
+def _unseen_job(checkpoint: str, dataset: str, settings: EvaluationSettings, report=None):
+    """Worker: the unseen-level study of one checkpoint (cached), beside the line through its
+    evaluation's trained levels (read from the cache, computed here if it is not there yet)."""
+    return ensure_unseen(checkpoint, dataset, settings=settings)
 
 
 def _showcase_job(checkpoint: str, dataset: str, settings: EvaluationSettings, report=None):
@@ -279,9 +292,8 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
     started = time.perf_counter()
     dataset, demos = _dataset_stage(plan, stages, progress)
     checkpoints = _train_stage(plan, dataset, stages, progress)
-    evaluations = _evaluate_stage(plan, dataset, checkpoints, stages, progress)
-    unseen, show, show_dir = _unseen_stage(
-        plan, dataset, checkpoints, evaluations, stages, progress
+    evaluations, unseen, show, show_dir = _evaluate_stage(
+        plan, dataset, checkpoints, stages, progress
     )
     bar = stages.start("report", 1, progress)
     record, files = _report(plan, demos, evaluations, unseen, show, show_dir, out / plan.preset)
@@ -362,69 +374,55 @@ def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: boo
 
 def _evaluate_stage(
     plan: Experiment, dataset: Path, checkpoints: dict, stages: _Stages, progress: bool
-) -> dict[str, list[dict]]:
-    """Each checkpoint's evaluation (computed or cached) in the pool: per configuration, one
-    evaluation per training seed."""
+):
+    """Every checkpoint's evaluation, Bi-MoDe's unseen-level study per seed and the showcase
+    rollouts (each computed or cached), independent of each other, in one pool: (evaluations
+    per configuration, one per training seed; unseen studies; showcase result; its folder).
+
+    One pool rather than one per stage, so that no core waits at a stage's end. Bi-MoDe's
+    evaluations are queued first and each unseen study, which reads its checkpoint's evaluation
+    (the trained levels' line) from the cache, a few jobs after them; the short showcase last.
+    """
     settings = plan.settings
-    jobs = [
+    order = sorted(plan.runs, key=lambda run: run[0] != "bimode")  # Bi-MoDe's first, stable
+    grid = [
         Job(_run_key(name, s), _evaluate_job, (str(checkpoints[(name, s)]), str(dataset), settings))
-        for name, s in plan.runs
+        for name, s in order
     ]
+    bimode = [str(checkpoints[("bimode", s)]) for s in range(plan.seeds)]
+    unseen_jobs = [
+        Job(f"unseen seed {s}", _unseen_job, (bimode[s], str(dataset), settings))
+        for s in range(plan.seeds)
+    ]
+    showcase = Job("showcase", _showcase_job, (bimode[0], str(dataset), settings))
+    split = 2 * plan.seeds  # the unseen studies after the Bi-MoDe evaluations and a few more
+    jobs = [*grid[:split], *unseen_jobs, *grid[split:], showcase]
     cached = {
-        j.key for j in jobs if evaluation_path(j.args[0], dataset, settings, "grid").is_file()
+        j.key for j in grid if evaluation_path(j.args[0], dataset, settings, "grid").is_file()
     }
-    bar = stages.start("evaluate", len(jobs), progress)
+    cached |= {
+        j.key
+        for j in unseen_jobs
+        if evaluation_path(j.args[0], dataset, settings, "unseen").is_file()
+    }
+    bar = stages.start("evaluate", len(grid), progress, total=len(jobs), desc="evaluate + unseen")
     results = run_jobs(jobs, plan.workers, bar)
     evaluations: dict[str, list[dict]] = {name: [] for name in DISPLAY_NAMES}
     for name, s in plan.runs:
         result = results[_run_key(name, s)]
         evaluations[name].append(result)
         stages.item("evaluate", result["wall_s"], _run_key(name, s) in cached)
-    stages.finish("evaluate", bar)
-    return evaluations
-
-
-def _unseen_stage(
-    plan: Experiment,
-    dataset: Path,
-    checkpoints: dict,
-    evaluations: dict,
-    stages: _Stages,
-    progress: bool,
-):
-    """Bi-MoDe's unseen-level study per seed and the showcase rollouts, independent of each
-    other, in one pool: (unseen studies, showcase result, its folder)."""
-    settings = plan.settings
-    bimode = [str(checkpoints[("bimode", s)]) for s in range(plan.seeds)]
-    jobs = [
-        Job(
-            f"unseen seed {s}",
-            _unseen_job,
-            (bimode[s], str(dataset), evaluations["bimode"][s]["rows"], settings),
-        )
-        for s in range(plan.seeds)
-    ]
-    jobs.append(Job("showcase", _showcase_job, (bimode[0], str(dataset), settings)))
-    cached = {
-        j.key
-        for j in jobs[:-1]
-        if evaluation_path(j.args[0], dataset, settings, "unseen").is_file()
-    }
-    bar = stages.start("unseen", plan.seeds, progress, total=len(jobs), desc="unseen + showcase")
-    results = run_jobs(jobs, plan.workers, bar)
-    unseen = [results[f"unseen seed {s}"] for s in range(plan.seeds)]
-    for s, u in enumerate(unseen):
-        stages.item("unseen", u["wall_s"], f"unseen seed {s}" in cached)
+    unseen = [results[j.key] for j in unseen_jobs]
     show, show_dir, show_cached = results["showcase"]
-    stages.finish("unseen", bar)
-    stages.record["showcase"] = {
-        "wall_s": stages.record["unseen"]["wall_s"],
-        "items": 1,
-        "from_cache": int(show_cached),
-        "compute_s": show["wall_s"],
-        "ran_beside": "unseen",
-    }
-    return unseen, show, Path(show_dir)
+    stages.finish("evaluate", bar)
+    stages.beside(
+        "unseen",
+        "evaluate",
+        [u["wall_s"] for u in unseen],
+        sum(j.key in cached for j in unseen_jobs),
+    )
+    stages.beside("showcase", "evaluate", [show["wall_s"]], int(show_cached))
+    return evaluations, unseen, show, Path(show_dir)
 
 
 #: What ``metrics.json`` keeps of each evaluation.

@@ -191,3 +191,18 @@ def test_zu_mismatch_is_zero_without_zu_and_measured_with_it(quick_run, small, t
     assert with_zu["uses_zu"] and with_zu["shift"] > 0.0
     for key in ("l1_training", "l1_zu_zero", "l1_inference", "zu_sigma"):
         assert np.isfinite(with_zu[key]) and with_zu[key] > 0, key
+
+
+def test_the_unseen_study_reads_its_trained_rows_from_the_cached_evaluation(
+    quick_run, small, tmp_path, monkeypatch
+):
+    """Without ``trained_rows``, ensure_unseen takes the rows of the checkpoint's own (cached)
+    evaluation, so that reproduce can queue it in the same pool: the same study either way."""
+    monkeypatch.setenv("BIMODE_EDU_CACHE", str(tmp_path / "cache"))
+    settings = ev.EvaluationSettings(seeds=1, time_limit=1.0, batch="all")
+    grid = ev.ensure_evaluation(quick_run[1], small, settings)
+    assert ev.evaluation_path(quick_run[1], small, settings, "grid").is_file()
+    alone = ev.unseen_levels(quick_run[1], small, grid["rows"], settings)
+    cached = ev.ensure_unseen(quick_run[1], small, settings=settings)
+    for part in ("trained", "rows", "axes"):  # NaN where nothing was measured: compare as text
+        assert json.dumps(cached[part], sort_keys=True) == json.dumps(alone[part], sort_keys=True)

@@ -112,6 +112,9 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
         assert ("nothing measured" in ax.get_title()) == empty, ax.get_title()
     prov = record["provenance"]
     assert set(prov["stages"]) == {"dataset", "train", "evaluate", "unseen", "showcase", "report"}
+    for name in ("unseen", "showcase"):  # made in the evaluate stage's pool
+        assert prov["stages"][name]["ran_beside"] == "evaluate"
+        assert prov["stages"][name]["wall_s"] == prov["stages"]["evaluate"]["wall_s"]
     assert prov["preset"] == "quick" and prov["training_seeds"] == [0]
     assert len(prov["checkpoints"]) == 4 and prov["machine"]["cpus"] >= 1
     assert (
