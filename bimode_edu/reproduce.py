@@ -374,7 +374,7 @@ def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: boo
 
 def _evaluate_stage(
     plan: Experiment, dataset: Path, checkpoints: dict, stages: _Stages, progress: bool
-):
+) -> tuple[dict[str, list[dict]], list[dict], dict, Path]:
     """Every checkpoint's evaluation, Bi-MoDe's unseen-level study per seed and the showcase
     rollouts (each computed or cached), independent of each other, in one pool: (evaluations
     per configuration, one per training seed; unseen studies; showcase result; its folder).
