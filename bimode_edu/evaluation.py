@@ -45,6 +45,11 @@ from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, TrainedPolicy, run_rollouts
 
 #: Directive levels never demonstrated, asked for by the unseen-levels study.
 UNSEEN_LEVELS = (0.25, 0.75)
+#: The directives of the response measure on each axis (the other axis at its trained levels).
+RESPONSE_LEVELS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: Rollout start-pose draws on which execution options and training changes are chosen; the
+#: evaluation reports on draws 0 .. seeds - 1 and never chooses on them.
+SELECTION_SEEDS = tuple(range(100, 105))
 #: Relative tolerance when a checkpoint's normalisation is compared with one refitted on the
 #: dataset (float32 round trips stay far inside it; another dataset does not).
 NORMALIZER_RTOL = 1e-6
@@ -236,6 +241,81 @@ def interference(rows: Sequence[dict], reference: dict[str, Line]) -> dict[str, 
             "per_level": dict(zip(map(str, own_levels), map(float, deltas), strict=True)),
         }
     return out
+
+
+def response_trials(
+    seeds: Sequence[int], levels: Sequence[float] = RESPONSE_LEVELS
+) -> list[tuple[float, float, int]]:
+    """(y_temp, y_phys, seed) of the response measure: each axis's directive at ``levels`` x the
+    other axis at the trained :data:`LEVELS`, x ``seeds``; both axes' points once, speed-major."""
+    points = {(u, o) for u in levels for o in LEVELS} | {(o, u) for u in levels for o in LEVELS}
+    return [(yt, yp, int(s)) for yt, yp in sorted(points) for s in seeds]
+
+
+def directive_response(
+    rows: Sequence[dict], reference: dict[str, Line], levels: Sequence[float] = RESPONSE_LEVELS
+) -> dict[str, dict]:
+    """Does each directive act as a dial? Per axis, the realised feature at every directive of
+    ``levels``, one curve per trained level of the other axis, against the reference line.
+
+    Per axis: ``curves[other level]`` holds per directive the ``mean``, ``std`` and ``n`` of the
+    feature over the rollouts that have one (three strokes), the ``reference`` line's value and
+    ``error_R`` = (mean - reference) / R; a point no rollout reached has NaN (and counts as the
+    worst). ``worst_error_R`` is the largest |error| of the axis and ``worst_at`` its
+    (directive, other level); ``other_axis_R`` is, per directive, the range of the feature over
+    the other axis's levels in units of R (0: the other directive does not move it), and
+    ``worst_other_axis_R`` its largest value. ``rows``: per-rollout rows (y_temp, y_phys and
+    both features), e.g. an evaluation's and an unseen-level study's together (see
+    :func:`response_of`); ``reference``: per axis a :class:`Line` or its dict.
+    """
+    out = {}
+    for feature, own, other, unit in AXES:
+        ref = reference[feature]
+        ref = ref if isinstance(ref, Line) else Line.from_dict(ref)
+        curves, worst, worst_at = {}, 0.0, None
+        for o in LEVELS:
+            curve = {k: [] for k in ("directive", "mean", "std", "n", "reference", "error_R")}
+            for v in levels:
+                y = np.array(
+                    [r[feature] for r in rows if r[own] == v and r[other] == o], dtype=float
+                )
+                y = y[np.isfinite(y)]
+                mean = float(y.mean()) if len(y) else float("nan")
+                error = (mean - float(ref(v))) / ref.spread
+                curve["directive"].append(float(v))
+                curve["mean"].append(mean)
+                curve["std"].append(float(y.std()) if len(y) else float("nan"))
+                curve["n"].append(len(y))
+                curve["reference"].append(float(ref(v)))
+                curve["error_R"].append(error)
+                if not np.isfinite(error) or abs(error) > worst:
+                    worst = float("inf") if not np.isfinite(error) else abs(error)
+                    worst_at = [float(v), float(o)]
+            curves[f"{o:g}"] = curve
+        means = np.array([curves[f"{o:g}"]["mean"] for o in LEVELS])  # (other, directive)
+        across = np.ptp(means, axis=0) / ref.spread  # NaN where a point is missing
+        out[feature] = {
+            "unit": unit,
+            "directive": own,
+            "other": other,
+            "levels": [float(v) for v in levels],
+            "curves": curves,
+            "worst_error_R": worst,
+            "worst_at": worst_at,
+            "other_axis_R": [float(x) for x in across],
+            "worst_other_axis_R": float(np.max(across))
+            if np.isfinite(across).all()
+            else float("inf"),
+            "R": ref.spread,
+        }
+    return out
+
+
+def response_of(evaluation: dict, unseen: dict) -> dict[str, dict]:
+    """:func:`directive_response` of one checkpoint from its evaluation (the trained levels) and
+    its unseen-level study (0.25 and 0.75 on each axis, the other at its trained levels): together
+    they are the response grid, on the evaluation's rollout seeds."""
+    return directive_response([*evaluation["rows"], *unseen["rows"]], evaluation["reference"])
 
 
 def success_rate(rows: Sequence[dict]) -> dict:

@@ -23,6 +23,7 @@ rollout does, z_u = 0), and compare the predicted leader chunk with the recorded
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from typing import Protocol
 
@@ -30,7 +31,7 @@ import numpy as np
 
 from .dataset import POLICY_RATE_HZ, Demonstrations, at_policy_rate
 from .demonstrator import PRESS_RAMP, SETTLE
-from .directives import LEVELS
+from .directives import LEVELS, interpolate_command
 from .robot import N_JOINTS
 
 #: Horizons (s after the state) of the displacement ratios.
@@ -45,6 +46,8 @@ class ChunkPredictor(Protocol):
     """What the checks need of a policy (:class:`~bimode_edu.rollout.TrainedPolicy` has it)."""
 
     chunk: int
+    commands: np.ndarray  # (S, 3) latent command per axis and level
+    levels: tuple[float, ...]
 
     def latent(self, y_temp: float, y_phys: float) -> np.ndarray: ...  # (S,)
 
@@ -234,8 +237,11 @@ def directive_leverage(
     command on the other axis kept). Per phase kind and command: ``predicted`` (the mean
     :func:`_measure` of the chunks), ``demonstrated`` (the mean over every demonstration of
     ``demos`` with that label, from the same phase kind) and their ``ratio``. In cruise (speed)
-    and mid-stroke (force), also ``leverage``: predicted at the top level over the bottom one,
-    beside ``demonstrated_leverage``.
+    and mid-stroke (force), also the top command against the bottom one (:func:`_leverage`):
+    ``leverage`` (predicted top over bottom) beside ``demonstrated_leverage``, the
+    ``difference`` beside ``demonstrated_difference``, and each as a fraction of the
+    demonstrated one. The speed axis is judged by the ratio (a pace is a factor), the force
+    axis by the difference (the weak press is near zero, so its ratio is ill-conditioned).
     """
     k = policy.chunk
     idx = list(range(len(demos))) if episodes is None else list(episodes)
@@ -266,12 +272,85 @@ def directive_leverage(
                 }
             entry: dict = {"by_command": per_command}
             if kind == LEVERAGE_PHASE[axis]:
-                lo, hi = per_command[f"{levels[0]:g}"], per_command[f"{levels[-1]:g}"]
-                entry["leverage"] = hi["predicted"] / lo["predicted"]
-                entry["demonstrated_leverage"] = hi["demonstrated"] / lo["demonstrated"]
+                entry.update(
+                    _leverage(per_command[f"{levels[0]:g}"], per_command[f"{levels[-1]:g}"])
+                )
             out[axis][kind] = entry
     out["chunk_s"] = k / POLICY_RATE_HZ
     out["units"] = {"temporal": "rad (Joint1 displacement)", "physical": "Nm (Joint2/3 press)"}
+    return out
+
+
+#: Directives at which :func:`directive_map` samples the policy's response (every 1/16).
+MAP_GRID = np.linspace(0.0, 1.0, 17)
+
+
+def directive_map(policy: ChunkPredictor, demos: Demonstrations, episodes: Sequence[int]) -> dict:
+    """Where each directive between the levels should sit on the latent path, so that the
+    policy's response is a line between its own responses at the levels (a dial, not a switch).
+
+    Between the per-level medians of z_c the decoder has seen only posterior samples of two
+    levels at once, and an L1 loss makes its output the *median* of the two levels' futures
+    there: a step, not a blend (measured teacher-forced on the cpu Bi-MoDe: halfway between the
+    weak and moderate commands it predicted 0.12-0.17 Nm against the levels' 0.04 and 0.38).
+    Interpolating the latent linearly (the paper gives only the levels' medians) therefore
+    leaves a dead zone next to each level. This map instead reads, on the states of
+    ``episodes`` (the training demonstrations, mid-stroke; teacher-forced, no rollout), the
+    mid-stroke measure of each axis (:func:`_measure`: the press at the chunk's end; the
+    displacement over the chunk) along the linear latent path, and returns per axis the path
+    position ``y'`` (in [0, 1], on :data:`MAP_GRID`) whose measure lies where a line through the
+    policy's own level responses puts directive ``y``: linear in the press, and in the stroke
+    duration (1 / displacement) for the pace, as the operator's levels are. Each level maps to
+    itself; between two levels the map is monotone. An axis whose level responses do not rise
+    (an untrained policy) keeps the identity, with a ``note``.
+    """
+    grid = MAP_GRID
+    out: dict = {"grid": grid.tolist(), "on_episodes": list(episodes), "note": {}}
+    samples = _phase_samples(demos, episodes, policy.chunk)
+    for axis, own in (("temporal", 0), ("physical", 1)):
+        rows = samples[LEVERAGE_PHASE[axis]]
+        x = np.stack([r[2] for r in rows])
+        direction = np.array([r[3] for r in rows])
+        response = np.empty(len(grid))
+        for g, y in enumerate(grid):
+            labels = [(y, r[1]) if own == 0 else (r[0], y) for r in rows]
+            z = np.stack(
+                [interpolate_command(policy.commands, lab, policy.levels) for lab in labels]
+            )
+            response[g] = _measure(axis, _predict(policy, x, z), direction).mean()
+        at = [int(np.argmin(np.abs(grid - v))) for v in policy.levels]
+        own_levels = response[at]
+        out[f"{axis}_response"] = response.tolist()
+        if not (np.diff(own_levels) > 0).all():
+            out[axis] = grid.tolist()
+            out["note"][axis] = f"level responses {np.round(own_levels, 4).tolist()} do not rise"
+            continue
+        if axis == "temporal":  # the pace: stroke durations (1 / displacement) on a line
+            target = 1.0 / np.interp(grid, policy.levels, 1.0 / own_levels)
+        else:
+            target = np.interp(grid, policy.levels, own_levels)
+        warp = np.empty(len(grid))
+        for a, b in itertools.pairwise(at):  # each segment between two levels alone
+            seg = slice(a, b + 1)
+            rising = np.maximum.accumulate(response[seg])
+            warp[seg] = np.interp(target[seg], rising, grid[seg])
+        warp[at] = grid[at]
+        out[axis] = warp.tolist()
+    return out
+
+
+def _leverage(lo: dict, hi: dict) -> dict:
+    """Top command against bottom one, predicted beside demonstrated: their ratio
+    (``leverage``) and difference, and each as a fraction of the demonstrations' (1: the command
+    moves the chunk as much as the demonstrations differ; 0: the state alone decides)."""
+    out = {
+        "leverage": hi["predicted"] / lo["predicted"],
+        "demonstrated_leverage": hi["demonstrated"] / lo["demonstrated"],
+        "difference": hi["predicted"] - lo["predicted"],
+        "demonstrated_difference": hi["demonstrated"] - lo["demonstrated"],
+    }
+    out["leverage_fraction"] = out["leverage"] / out["demonstrated_leverage"]
+    out["difference_fraction"] = out["difference"] / out["demonstrated_difference"]
     return out
 
 

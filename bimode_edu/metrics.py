@@ -211,6 +211,18 @@ class Line:
             "n": list(self.n),
         }
 
+    @classmethod
+    def from_dict(cls, d: dict) -> Line:
+        """The line :meth:`to_dict` wrote (e.g. an evaluation's stored reference)."""
+        return cls(
+            slope=float(d["a"]),
+            intercept=float(d["b"]),
+            levels=tuple(d["levels"]),
+            means=tuple(d["means"]),
+            spread=float(d["R"]),
+            n=tuple(d["n"]),
+        )
+
 
 def fit_line(levels: np.ndarray, features: np.ndarray) -> Line:
     """Group trials by commanded level, fit a line to the group means by unweighted least squares.

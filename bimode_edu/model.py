@@ -102,6 +102,22 @@ class PolicyConfig:
     latent_u: int = 1  # dimensions of z_u (inferred and KL-regularised even when not used)
     head_widths: tuple[int, ...] = (3, 3)  # hidden widths of each modifier head
     dropout: float = 0.1  # residual dropout on every sub-layer output during training
+    # Departures from the paper against copycat inputs (notebook 06, "Why the commands did not
+    # decide"; chosen on rollout start poses 100-104, training seed 0, never on the evaluation's):
+    # the follower's own torque and pace tell the press and the pace mid-stroke, and its posture
+    # names the demonstration, so a policy can copy them and ignore its command.
+    # Gaussian noise (std, normalised units) on the five reaction-torque inputs of the decoder
+    # path, in training only: mid-stroke, the strong - weak command difference moved the
+    # predicted press 11 % of the demonstrated difference without it, 100 % with it.
+    torque_noise: float = 2.0
+    # A log-normal scale exp(N(0, s^2)), one per sample, of the decoder path's velocity inputs in
+    # training: blurs how fast the follower moves, keeps which way (velocities average to zero
+    # over a trial, so the normalised values scale as the physical ones; additive noise hid the
+    # direction and stalled the slow strokes). Fast / slow cruise: 65 % -> 88 % of demonstrated.
+    velocity_scale_noise: float = 0.5
+    # Radius shift (m, std; :mod:`bimode_edu.augment`): the follower's and the leader's Joint2-4
+    # angles moved together as if the trial were wiped at another radius, in training only.
+    radius_shift: float = 0.004
     gate: str = "one_plus_alpha"  # residual gate of adaLN: "one_plus_alpha" (ours) or "alpha" (DiT)
     w_rec: float = 1.0  # loss weights (paper's Table I)
     w_kl: float = 0.3
@@ -136,7 +152,14 @@ class PolicyConfig:
             )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout = {self.dropout!r}: expected 0 <= dropout < 1")
-        for name in ("w_rec", "w_kl", "w_modi", "lr", "weight_decay"):
+        for name in (
+            "w_rec",
+            "w_kl",
+            "w_modi",
+            "lr",
+            "weight_decay",
+            "torque_noise",
+        ):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} = {value!r}: expected a finite number >= 0")
@@ -409,6 +432,21 @@ class BiModePolicy(nn.Module):
         actions = self.action_head(self.dec_norm(h))
         return (actions, h) if return_hidden else actions
 
+    def corrupt(self, state):
+        """The decoder path's training input (see :class:`PolicyConfig`): state (B, 15) with its
+        velocity dimensions (5:10) scaled by exp(N(0, velocity_scale_noise^2)) per sample and
+        Gaussian noise of std ``torque_noise`` on its reaction-torque dimensions (10:15)."""
+        c = self.config
+        n = c.state_dim // 3
+        if c.velocity_scale_noise:
+            scale = torch.exp(c.velocity_scale_noise * torch.randn_like(state[:, :1]))  # (B, 1)
+            state = torch.cat([state[:, :n], state[:, n : 2 * n] * scale, state[:, 2 * n :]], 1)
+        if not c.torque_noise:
+            return state
+        std = torch.zeros(c.state_dim, device=state.device)
+        std[2 * n :] = c.torque_noise
+        return state + torch.randn_like(state) * std  # (B, 15) draws, as measured
+
     def modifier_logits(self, z_c):
         """(B, S) logits, one head per constrained dimension."""
         return torch.cat([head(z_c[:, s : s + 1]) for s, head in enumerate(self.heads)], dim=1)
@@ -420,7 +458,7 @@ class BiModePolicy(nn.Module):
         z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if self.training else mu
         z_c, z_u = z[:, : self.config.latent_c], z[:, self.config.latent_c :]
         return {
-            "actions": self.decode(state, z_c, z_u),
+            "actions": self.decode(self.corrupt(state) if self.training else state, z_c, z_u),
             "mu": mu,
             "logvar": logvar,
             "logits": self.modifier_logits(z_c),

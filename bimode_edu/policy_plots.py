@@ -93,3 +93,34 @@ def plot_chunks(policy, demos, episodes, every_s: float = 0.4, window_s: float |
     )
     fig.tight_layout()
     return fig
+
+
+def plot_directive_map(directive_map: dict):
+    """A checkpoint's :func:`~bimode_edu.fidelity.directive_map`, per axis: the policy's
+    teacher-forced mid-stroke response along the linear latent path (the step an L1 decoder makes
+    between two levels' medians), the line through its own level responses that a dial would
+    follow, and where the map places each directive on the path."""
+    grid = np.asarray(directive_map["grid"])
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
+    panels = (
+        ("physical", "press at the chunk's end (Nm)", axes[0], lambda m: m),
+        ("temporal", "stroke time ∝ 1 / displacement (1/rad)", axes[1], lambda m: 1 / m),
+    )
+    for axis, ylabel, ax, shown in panels:
+        response = np.asarray(directive_map[f"{axis}_response"])
+        at = [int(np.argmin(np.abs(grid - v))) for v in LEVELS]
+        ax.plot(grid, shown(response), "o-", ms=3, label="along the linear latent path")
+        ax.plot(grid[at], shown(response[at]), "k--", lw=1, label="line through its levels")
+        ax.set_xlabel(f"directive ({'force' if axis == 'physical' else 'speed'})")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{axis}: teacher-forced mid-stroke response", fontsize=9)
+        ax.legend(fontsize=7)
+    for axis, colour in (("physical", "tab:red"), ("temporal", "tab:blue")):
+        axes[2].plot(grid, directive_map[axis], "o-", ms=3, color=colour, label=axis)
+    axes[2].plot([0, 1], [0, 1], "k:", lw=1, label="linear (no map)")
+    axes[2].set_xlabel("directive")
+    axes[2].set_ylabel("position on the latent path")
+    axes[2].set_title("the map: directive -> latent path", fontsize=9)
+    axes[2].legend(fontsize=7)
+    fig.tight_layout()
+    return fig

@@ -8,7 +8,8 @@ configuration; a stopped run continues where it was):
 3. ``evaluate``: 9 conditions x rollouts of every checkpoint, :func:`evaluation.ensure_evaluation`,
    and in the same pool (recorded as stages of their own, "ran_beside" it):
 
-   * ``unseen``: Bi-MoDe at never-demonstrated directives, :func:`evaluation.ensure_unseen`;
+   * ``unseen``: every checkpoint at never-demonstrated directives, :func:`evaluation.ensure_unseen`
+     (with the evaluation, the directive response: :func:`evaluation.response_of`);
    * ``showcase``: Bi-MoDe rollouts for the joint-profile figure and one meshcat HTML per force
      level;
 4. ``report``: ``results/<preset>/``: Table II (markdown, JSON), figures, provenance.
@@ -21,6 +22,7 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -39,6 +41,7 @@ from .evaluation import (
     evaluation_key,
     evaluation_path,
     interference,
+    response_of,
 )
 from .files import atomic_write, file_lock, provenance, save_figure, write_json
 from .model import PRESETS, PolicyConfig
@@ -343,20 +346,47 @@ def _dataset_stage(plan: Experiment, stages: _Stages, progress: bool):
     return dataset, demos
 
 
+def _train_jobs(runs, preset: str, dataset: Path, device: str) -> tuple[list[Job], set]:
+    """One pool job per (configuration, seed) of ``runs``, and the runs already finished."""
+    steps = PRESETS[preset]["steps"]
+    jobs, cached_runs = [], set()
+    for name, s in runs:
+        config = PolicyConfig.named(name, preset)
+        ckpt = policy_dir(config, s, dataset, device) / "checkpoint.pt"
+        if finished(ckpt):
+            cached_runs.add((name, s))
+        args = (name, preset, s, DEMOS_PER_CONDITION[preset], device)
+        done = _steps_done(ckpt, steps)
+        jobs.append(Job(_run_key(name, s), _train_job, args, size=steps, done=done))
+    return jobs, cached_runs
+
+
+def ensure_policies(
+    runs: Sequence[tuple[str, int]],
+    preset: str = "cpu",
+    progress: bool = True,
+    jobs: int | None = None,
+) -> dict[tuple[str, int], Path]:
+    """The checkpoints of ``runs`` (configuration, training seed) of ``preset``, from the cache
+    or trained (resumed) side by side in the worker pool, one per core, as ``reproduce`` trains
+    them (the same cache, so either reuses the other's work); one bar counts their steps."""
+    dataset = ensure_dataset(DEMOS_PER_CONDITION[preset], progress=progress)
+    pool_jobs, _ = _train_jobs(runs, preset, dataset, "cpu")
+    steps = PRESETS[preset]["steps"]
+    bar = tqdm(total=steps * len(runs), desc="train", unit="step", disable=bar_disable(progress))
+    try:
+        paths = run_jobs(pool_jobs, jobs or default_workers(len(pool_jobs)), bar, name="train")
+    finally:
+        bar.close()
+    return {(name, s): Path(paths[_run_key(name, s)]) for name, s in runs}
+
+
 def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: bool) -> dict:
     """Every (configuration, seed) trained or from the cache, side by side in the worker pool:
     their checkpoints' paths."""
     preset, runs = plan.preset, plan.runs
     steps = PRESETS[preset]["steps"]
-    jobs, cached_runs = [], set()
-    for name, s in runs:
-        config = PolicyConfig.named(name, preset)
-        ckpt = policy_dir(config, s, dataset, plan.device) / "checkpoint.pt"
-        if finished(ckpt):
-            cached_runs.add((name, s))
-        args = (name, preset, s, DEMOS_PER_CONDITION[preset], plan.device)
-        done = _steps_done(ckpt, steps)
-        jobs.append(Job(_run_key(name, s), _train_job, args, size=steps, done=done))
+    jobs, cached_runs = _train_jobs(runs, preset, dataset, plan.device)
     bar = stages.start("train", len(runs), progress, total=steps * len(runs), unit="step")
     # Trainings on an accelerator share it one after another; CPU trainings take a core each.
     paths = run_jobs(jobs, plan.workers if plan.device == "cpu" else 1, bar, name="train")
@@ -374,14 +404,16 @@ def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: boo
 
 def _evaluate_stage(
     plan: Experiment, dataset: Path, checkpoints: dict, stages: _Stages, progress: bool
-) -> tuple[dict[str, list[dict]], list[dict], dict, Path]:
-    """Every checkpoint's evaluation, Bi-MoDe's unseen-level study per seed and the showcase
-    rollouts (each computed or cached), independent of each other, in one pool: (evaluations
-    per configuration, one per training seed; unseen studies; showcase result; its folder).
+) -> tuple[dict[str, list[dict]], dict[str, list[dict]], dict, Path]:
+    """Every checkpoint's evaluation and unseen-level study (together its directive response)
+    and the showcase rollouts (each computed or cached), independent of each other, in one pool:
+    (evaluations and unseen studies per configuration, one per training seed; showcase result;
+    its folder).
 
-    One pool rather than one per stage, so that no core waits at a stage's end. Bi-MoDe's
-    evaluations are queued first and each unseen study, which reads its checkpoint's evaluation
-    (the trained levels' line) from the cache, a few jobs after them; the short showcase last.
+    One pool rather than one per stage, so that no core waits at a stage's end. The evaluations
+    are queued first and the unseen studies, each of which reads its checkpoint's evaluation
+    (the trained levels' line) from the cache, after them in the same order; the short showcase
+    last.
     """
     settings = plan.settings
     order = sorted(plan.runs, key=lambda run: run[0] != "bimode")  # Bi-MoDe's first, stable
@@ -389,14 +421,17 @@ def _evaluate_stage(
         Job(_run_key(name, s), _evaluate_job, (str(checkpoints[(name, s)]), str(dataset), settings))
         for name, s in order
     ]
-    bimode = [str(checkpoints[("bimode", s)]) for s in range(plan.seeds)]
     unseen_jobs = [
-        Job(f"unseen seed {s}", _unseen_job, (bimode[s], str(dataset), settings))
-        for s in range(plan.seeds)
+        Job(
+            f"unseen {_run_key(name, s)}",
+            _unseen_job,
+            (str(checkpoints[(name, s)]), str(dataset), settings),
+        )
+        for name, s in order
     ]
-    showcase = Job("showcase", _showcase_job, (bimode[0], str(dataset), settings))
-    split = 2 * plan.seeds  # the unseen studies after the Bi-MoDe evaluations and a few more
-    jobs = [*grid[:split], *unseen_jobs, *grid[split:], showcase]
+    bimode = str(checkpoints[("bimode", 0)])
+    showcase = Job("showcase", _showcase_job, (bimode, str(dataset), settings))
+    jobs = [*grid, *unseen_jobs, showcase]
     cached = {
         j.key for j in grid if evaluation_path(j.args[0], dataset, settings, "grid").is_file()
     }
@@ -408,17 +443,18 @@ def _evaluate_stage(
     bar = stages.start("evaluate", len(grid), progress, total=len(jobs), desc="evaluate + unseen")
     results = run_jobs(jobs, plan.workers, bar)
     evaluations: dict[str, list[dict]] = {name: [] for name in DISPLAY_NAMES}
+    unseen: dict[str, list[dict]] = {name: [] for name in DISPLAY_NAMES}
     for name, s in plan.runs:
         result = results[_run_key(name, s)]
         evaluations[name].append(result)
+        unseen[name].append(results[f"unseen {_run_key(name, s)}"])
         stages.item("evaluate", result["wall_s"], _run_key(name, s) in cached)
-    unseen = [results[j.key] for j in unseen_jobs]
     show, show_dir, show_cached = results["showcase"]
     stages.finish("evaluate", bar)
     stages.beside(
         "unseen",
         "evaluate",
-        [u["wall_s"] for u in unseen],
+        [u["wall_s"] for us in unseen.values() for u in us],
         sum(j.key in cached for j in unseen_jobs),
     )
     stages.beside("showcase", "evaluate", [show["wall_s"]], int(show_cached))
@@ -444,7 +480,7 @@ def _report(
     plan: Experiment,
     demos,
     evaluations: dict,
-    unseen: list,
+    unseen: dict,
     show: dict,
     show_dir: Path,
     folder: Path,
@@ -457,18 +493,23 @@ def _report(
         plot_adherence_grid,
         plot_interference,
         plot_profiles,
+        plot_response,
         plot_seed_spread,
         plot_unseen,
     )
 
     demo_interference = interference(demonstration_rows(demos), dataset_reference(demos))
-    record = table(evaluations, demonstrations=demo_interference)
+    responses = {
+        name: [response_of(e, u) for e, u in zip(evs, unseen[name], strict=True)]
+        for name, evs in evaluations.items()
+    }
+    record = table(evaluations, demonstrations=demo_interference, responses=responses)
     record.update(
         preset=plan.preset,
         seeds=list(range(plan.seeds)),
         settings=asdict(plan.settings),
         dataset_key=demos.manifest["dataset_key"],
-        unseen=[{k: u[k] for k in ("levels", "axes", "trained")} for u in unseen],
+        unseen=[{k: u[k] for k in ("levels", "axes", "trained")} for u in unseen["bimode"]],
     )
     reference = record["reference"]
     files = {}
@@ -476,7 +517,8 @@ def _report(
         "adherence.png": plot_adherence_grid(evaluations, reference),
         "profiles.png": plot_profiles(demos.episodes, show["traces"]),
         "seeds.png": plot_seed_spread(record),
-        "unseen.png": plot_unseen(unseen, evaluations["bimode"], reference),
+        "unseen.png": plot_unseen(unseen["bimode"], evaluations["bimode"], reference),
+        "response.png": plot_response(responses, reference),
         "interference.png": plot_interference(record),
     }
     for fname, fig in figures.items():
@@ -491,7 +533,7 @@ def _report(
         + (QUICK_NOTE if plan.preset == "quick" else "")
         + markdown(record)
         + "\n## Unseen directive levels (Bi-MoDe)\n\n"
-        + unseen_markdown(unseen),
+        + unseen_markdown(unseen["bimode"]),
     )
     files["table.json"] = write_json(folder / "table.json", record, strict=True)
     metrics = {

@@ -69,11 +69,16 @@ def check_same_reference(evaluations: Mapping[str, Sequence[dict]]) -> dict:
     return first
 
 
-def table(evaluations: Mapping[str, Sequence[dict]], demonstrations: dict | None = None) -> dict:
+def table(
+    evaluations: Mapping[str, Sequence[dict]],
+    demonstrations: dict | None = None,
+    responses: Mapping[str, Sequence[dict]] | None = None,
+) -> dict:
     """Table II as a record: per configuration (in the paper's order) its design factors and, for
     TSR and each axis's MDE, slope ratio and original MDE, the mean and std over seeds.
     ``demonstrations``: the demonstrations' own interference (:func:`evaluation.interference`
-    of their rows), the floor a policy that copies them would reach."""
+    of their rows), the floor a policy that copies them would reach. ``responses``: per
+    configuration, each seed's :func:`~bimode_edu.evaluation.directive_response`."""
     reference = check_same_reference(evaluations)
     rows = []
     for name in DISPLAY_NAMES:
@@ -100,6 +105,8 @@ def table(evaluations: Mapping[str, Sequence[dict]], demonstrations: dict | None
         }
         if all("teacher_forced" in e for e in evs):
             row["teacher_forced"] = teacher_forced_summary([e["teacher_forced"] for e in evs])
+        if responses and responses.get(name):
+            row["response"] = response_summary(responses[name])
         rows.append(row)
     return {
         "rows": rows,
@@ -136,7 +143,60 @@ def teacher_forced_summary(reports: Sequence[dict]) -> dict:
         },
         "cruise_leverage": spread([x["temporal"]["cruise"]["leverage"] for x in leverage]),
         "cruise_demonstrated_leverage": leverage[0]["temporal"]["cruise"]["demonstrated_leverage"],
+        "cruise_leverage_fraction": spread([_fraction(x, "temporal", "ratio") for x in leverage]),
+        "stroke_difference_fraction": spread(
+            [_fraction(x, "physical", "difference") for x in leverage]
+        ),
     }
+
+
+def _fraction(leverage: dict, axis: str, how: str) -> float:
+    """Mid-stroke, the top command against the bottom one, predicted as a fraction of
+    demonstrated: the ratio of their ratios (speed) or of their differences (force); read from
+    the per-command means, so it holds for reports written before the fraction was stored."""
+    entry = leverage[axis][LEVERAGE_KIND[axis]]["by_command"]
+    lo, hi = entry[min(entry, key=float)], entry[max(entry, key=float)]
+    if how == "ratio":
+        return (hi["predicted"] / lo["predicted"]) / (hi["demonstrated"] / lo["demonstrated"])
+    return (hi["predicted"] - lo["predicted"]) / (hi["demonstrated"] - lo["demonstrated"])
+
+
+#: The mid-stroke phase of each axis in :func:`~bimode_edu.fidelity.directive_leverage`.
+LEVERAGE_KIND = {"temporal": "cruise", "physical": "stroke"}
+
+
+def response_summary(responses: Sequence[dict]) -> dict:
+    """Over seeds (:func:`~bimode_edu.evaluation.directive_response` of each), per axis: the worst
+    point's |error| and the other axis's influence (mean ± std, and the largest, in units of R),
+    where each seed's worst point lies, and the curves' means and errors averaged over seeds."""
+    out = {}
+    for axis in responses[0]:
+        per_seed = [r[axis] for r in responses]
+        first = per_seed[0]
+        curves = {}
+        for other in first["curves"]:
+            means = np.array([r["curves"][other]["mean"] for r in per_seed], dtype=float)
+            errors = np.array([r["curves"][other]["error_R"] for r in per_seed], dtype=float)
+            curves[other] = {
+                "mean": means.mean(axis=0).tolist(),  # NaN where a seed has no point
+                "error_R": errors.mean(axis=0).tolist(),
+                "reference": first["curves"][other]["reference"],
+            }
+        worst = [r["worst_error_R"] for r in per_seed]
+        influence = [r["worst_other_axis_R"] for r in per_seed]
+        out[axis] = {
+            "unit": first["unit"],
+            "directive": first["directive"],
+            "other": first["other"],
+            "levels": first["levels"],
+            "worst_error_R": spread(worst),
+            "worst_error_R_max": float(max(worst)),
+            "worst_at": [r["worst_at"] for r in per_seed],
+            "worst_other_axis_R": spread(influence),
+            "worst_other_axis_R_max": float(max(influence)),
+            "curves": curves,
+        }
+    return out
 
 
 def teacher_forced_markdown(rows: Sequence[dict]) -> str:
@@ -163,14 +223,21 @@ def teacher_forced_markdown(rows: Sequence[dict]) -> str:
         lambda t: [_cell(t["ratio_0.5s"][v], 2) for v in levels] + [_cell(t["l1"], 3)],
     )
     demo = first["cruise_demonstrated_leverage"]
+    mid = "cruise_leverage_fraction" in first and "stroke_difference_fraction" in first
     leverage = table_of(
         [f"departure, speed {c}" for c in commands]
         + [f"press, force {c}" for c in commands]
-        + [f"cruise fast / slow (demonstrations {demo:.2f})"],
+        + [f"cruise fast / slow (demonstrations {demo:.2f})"]
+        + (["mid-stroke: cruise ratio", "mid-stroke: press difference"] if mid else []),
         lambda t: (
             [_cell(t["departure_ratio"][c], 2) for c in commands]
             + [_cell(t["press_ratio"][c], 2) for c in commands]
             + [_cell(t["cruise_leverage"], 2)]
+            + (
+                [_cell(t["cruise_leverage_fraction"], 2), _cell(t["stroke_difference_fraction"], 2)]
+                if mid
+                else []
+            )
         ),
     )
     return (
@@ -185,8 +252,85 @@ def teacher_forced_markdown(rows: Sequence[dict]) -> str:
         "first stroke. Press: the Joint2/3 press at the end of the next chunk from hovering just "
         "before the pad lands. In both, nothing in the state tells the level: only the command "
         "can. Cruise: the predicted displacement under the fast command over that under the slow "
-        "one, from the same mid-stroke states (1: the policy keeps whatever pace it has).\n"
+        "one, from the same mid-stroke states (1: the policy keeps whatever pace it has). "
+        "Mid-stroke, as a fraction of the demonstrations (1: the command moves the chunk as much "
+        "as the demonstrations differ; 0: the follower's own state decides): the cruise ratio "
+        "(fast over slow) and the press difference (strong minus weak, Joint2/3 torque at the "
+        "chunk's end).\n"
     )
+
+
+AXIS_WORDS = {"physical": ("force", "speed"), "temporal": ("speed", "force")}
+
+
+def _worst_cell(summary: dict, key: str) -> str:
+    """Mean ± std over seeds and the largest, of a response figure in R; ∞ when some seed has a
+    point that no rollout reached (fewer than three strokes), which no number can stand for."""
+    values = summary[key]["per_seed"]
+    if not np.isfinite(values).all():
+        missing = int((~np.isfinite(values)).sum())
+        return f"∞ ({missing} seed{'s' * (missing > 1)} with a point not reached)"
+    return f"{_cell(summary[key], 2)} (max {max(values):.2f})"
+
+
+def response_markdown(rows: Sequence[dict]) -> str:
+    """The directive-response tables: per configuration the worst point and the other axis's
+    influence per axis (units of R); then Bi-MoDe's curves, point by point."""
+    rows = [r for r in rows if "response" in r]
+    if not rows:
+        return ""
+    head = (
+        "| Configuration | force: worst point | force: speed's influence | speed: worst point | "
+        "speed: force's influence |\n|---|:-:|:-:|:-:|:-:|\n"
+    )
+    body = "".join(
+        f"| {r['label']} | "
+        + " | ".join(
+            f"{_worst_cell(r['response'][axis], 'worst_error_R')} | "
+            f"{_worst_cell(r['response'][axis], 'worst_other_axis_R')}"
+            for axis in ("physical", "temporal")
+        )
+        + " |\n"
+        for r in rows
+    )
+    out = (
+        "## Directive response: every directive from 0 to 1 (units of R)\n\n"
+        + head
+        + body
+        + "\nEach axis's directive at 0, 0.25, 0.5, 0.75 and 1, with the other directive at each "
+        "of its trained levels (the evaluation's rollouts and the unseen-level study's together). "
+        "Worst point: the largest |realised − reference line| of the 15 points; influence: the "
+        "largest range of the feature over the other directive's levels at one directive. A "
+        "directive that acts as a dial has both near 0; a switch has a large worst point between "
+        "the levels.\n\n"
+    )
+    for r in rows:
+        if r["configuration"] != "bimode":
+            continue
+        for axis in ("physical", "temporal"):
+            a = r["response"][axis]
+            own, other = AXIS_WORDS[axis]
+            levels = a["levels"]
+            out += (
+                f"| {r['label']}: {axis} feature ({a['unit']}), mean over seeds (error in R) | "
+                + " | ".join(f"{own} {v:g}" for v in levels)
+                + " |\n|---|"
+                + ":-:|" * len(levels)
+                + "\n| reference line | "
+                + " | ".join(f"{x:.3f}" for x in next(iter(a["curves"].values()))["reference"])
+                + " |\n"
+            )
+            for o, c in a["curves"].items():
+                out += (
+                    f"| {other} {o} | "
+                    + " | ".join(
+                        "—" if not np.isfinite(m) else f"{m:.3f} ({e:+.2f})"
+                        for m, e in zip(c["mean"], c["error_R"], strict=True)
+                    )
+                    + " |\n"
+                )
+            out += "\n"
+    return out
 
 
 def _cell(s: dict, digits: int = 3) -> str:
@@ -263,6 +407,7 @@ def markdown(record: dict) -> str:
         f"R = {ref['physical']['R']:.3f} Nm\n\n"
         "## Cross-axis interference (fraction of the demonstrated range; 0 = none)\n\n"
         + inter
+        + ("\n" + response_markdown(rows) if any("response" in r for r in rows) else "")
         + ("\n" + teacher_forced_markdown(rows) if any("teacher_forced" in r for r in rows) else "")
     )
 

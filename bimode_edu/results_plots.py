@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .directives import AXES, FORCE_NAMES, LEVELS, SPEED_NAMES
-from .plots import smooth
+from .plots import level_colour, smooth
 from .results import DISPLAY_NAMES, PAPER_TABLE_II
 
 COLOURS = {
@@ -25,6 +25,12 @@ def _nanmean(values) -> float:
     """Mean of the finite values; NaN (silently) when there is none."""
     v = np.asarray(values, dtype=float)
     return float(v[np.isfinite(v)].mean()) if np.isfinite(v).any() else float("nan")
+
+
+def _nanextreme(values, how) -> float:
+    """``how`` (np.min, np.max) of the finite values; NaN when there is none."""
+    v = np.asarray(values, dtype=float)
+    return float(how(v[np.isfinite(v)])) if np.isfinite(v).any() else float("nan")
 
 
 def _rows(evs: Sequence[dict]) -> list[dict]:
@@ -278,5 +284,61 @@ def plot_interference(record: dict):
     ax.set_ylabel("fraction of the demonstrated range")
     ax.legend(fontsize=7)
     ax.set_title("cross-axis interference (0 = the other directive has no effect)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_response(responses: Mapping[str, Sequence[dict]], reference: dict):
+    """The picture that shows a switch: per configuration (columns), the realised feature
+    against its directive from 0 to 1 (rows: speed, force), one curve per trained level of the
+    other directive (mean over training seeds, bars the seeds' range), beside the
+    demonstrations' reference line (dashed) and its ± 0.1 R band.
+    ``responses``: :func:`~bimode_edu.evaluation.directive_response` per seed per configuration."""
+    names = [n for n in DISPLAY_NAMES if n in responses]
+    fig, axes = plt.subplots(
+        2, len(names), figsize=(3.2 * len(names), 6.2), sharey="row", squeeze=False
+    )
+    for j, name in enumerate(names):
+        for i, (feature, own, other, _) in enumerate(AXES):
+            ax, seeds = axes[i, j], [r[feature] for r in responses[name]]
+            ref = reference[feature]
+            x = np.array(seeds[0]["levels"])
+            line = ref["a"] * x + ref["b"]
+            ax.plot(x, line, "k--", lw=1, label="reference line")
+            ax.fill_between(x, line - 0.1 * ref["R"], line + 0.1 * ref["R"], color="0.85", lw=0)
+            for o in LEVELS:
+                means = np.array([s["curves"][f"{o:g}"]["mean"] for s in seeds], dtype=float)
+                mid = np.array([_nanmean(col) for col in means.T])
+                lo = np.array([_nanextreme(col, np.min) for col in means.T])
+                hi = np.array([_nanextreme(col, np.max) for col in means.T])
+                names_other = SPEED_NAMES if other == "y_temp" else FORCE_NAMES
+                ax.errorbar(
+                    x + 0.012 * (o - 0.5),
+                    mid,
+                    yerr=[mid - lo, hi - mid],
+                    fmt="o-",
+                    ms=4,
+                    capsize=3,
+                    color=level_colour(o),
+                    label=f"{other} {o:g} ({names_other[o]})",
+                )
+            worst = max(s["worst_error_R"] for s in seeds)
+            ax.set_title(
+                f"{DISPLAY_NAMES[name]}\nworst point {worst:.2f} R"
+                if i == 0
+                else f"worst point {worst:.2f} R",
+                fontsize=9,
+            )
+            ax.set_xlabel(f"commanded {own}")
+            if j == 0:
+                ax.set_ylabel(f"{TITLES[feature]}")
+            ax.set_xticks(x)
+            ax.legend(fontsize=6, loc="best")
+    fig.suptitle(
+        "Directive response: the realised feature at every directive, one curve per level "
+        "of the other\ndirective (mean over training seeds, bars their range; grey: the "
+        "reference line ± 0.1 R)",
+        fontsize=10,
+    )
     fig.tight_layout()
     return fig

@@ -115,6 +115,9 @@ class TrainedPolicy:
                 f"per axis and level {self.levels}"
             )
         self.longest_demonstration_s = self.checkpoint.get("longest_demonstration_s")
+        # Where a directive between the levels sits on the latent path (fidelity.directive_map);
+        # a checkpoint written before the map existed interpolates the latent linearly.
+        self.directive_map = self.checkpoint.get("directive_map")
 
     @property
     def chunk(self) -> int:
@@ -125,8 +128,14 @@ class TrainedPolicy:
         return self.command(check_directive("y_temp", y_temp), check_directive("y_phys", y_phys))
 
     def command(self, y_temp: float, y_phys: float) -> np.ndarray:
-        """z_c (S,) for a directive already checked: piecewise-linear between the level medians
-        (held at the nearest level with a command beyond the ones trained on)."""
+        """z_c (S,) for a directive already checked: each directive first placed on its axis's
+        latent path by the checkpoint's :func:`~bimode_edu.fidelity.directive_map` (a level
+        stays where it is), then piecewise-linear between the level medians (held at the
+        nearest level with a command beyond the ones trained on)."""
+        if self.directive_map is not None:
+            grid = self.directive_map["grid"]
+            y_temp = float(np.interp(y_temp, grid, self.directive_map["temporal"]))
+            y_phys = float(np.interp(y_phys, grid, self.directive_map["physical"]))
         return interpolate_command(self.commands, (y_temp, y_phys), self.levels)
 
     @torch.no_grad()

@@ -22,8 +22,10 @@ import torch
 from tqdm.auto import tqdm
 
 from .artefacts import CHECKPOINT_FORMAT, cache_dir
+from .augment import RadiusShift
 from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
 from .directives import LEVELS, N_CONDITIONS, level_indices
+from .fidelity import directive_map, teacher_forced_report
 from .files import atomic_write, check_output_dir, provenance, write_json
 from .model import BiModePolicy, PolicyConfig, losses
 from .pool import torch_threads
@@ -319,6 +321,7 @@ def _fit(
     """AdamW steps from ``run.step`` to ``config.steps``, logging, validating and checkpointing
     as ``every`` says; False if ``stop_after`` ended the run first."""
     model, optim, dev = run.model, run.optim, run.dev
+    shift = RadiusShift(train_set.normalizer, config.radius_shift) if config.radius_shift else None
     model.train()
     bar = tqdm(
         total=config.steps,
@@ -331,7 +334,8 @@ def _fit(
     running: dict[str, float] = {}
     while run.step < config.steps:
         idx = torch.randint(len(train_set), (config.batch_size,), generator=run.generator)
-        out_l = losses(model, train_set.batch(idx, dev))
+        batch = train_set.batch(idx, dev)
+        out_l = losses(model, shift(batch) if shift else batch)
         optim.zero_grad(set_to_none=True)
         out_l["loss"].backward()
         optim.step()
@@ -371,7 +375,12 @@ def _finish(run: _Run, train_set: ChunkDataset, normalizer: Normalizer, demos, o
     commands = latent_commands(model, train_set, posterior)
     accuracy = latent_classification(model, train_set, commands, posterior)
     final = {"latent_commands": commands, "latent_accuracy": accuracy, "levels": list(LEVELS)}
-    final["teacher_forced"] = _teacher_forced(model, normalizer, {**run.header, **final}, demos)
+    policy = _cpu_policy(model, normalizer, {**run.header, **final})
+    final["directive_map"] = directive_map(policy, demos, run.header["train_episodes"])
+    policy = _cpu_policy(model, normalizer, {**run.header, **final})
+    final["teacher_forced"] = teacher_forced_report(
+        policy, demos, run.header["val_episodes"], run.header["train_episodes"]
+    )
     model.train()
     run.wall = time.perf_counter() - start
     run.save(final)
@@ -389,17 +398,15 @@ def _finish(run: _Run, train_set: ChunkDataset, normalizer: Normalizer, demos, o
     )
 
 
-def _teacher_forced(model: BiModePolicy, normalizer: Normalizer, state: dict, demos) -> dict:
-    """:func:`~bimode_edu.fidelity.teacher_forced_report` of a finished run, on its held-out
-    demonstrations (on its training ones when it has none, and says so)."""
-    from .fidelity import teacher_forced_report
+def _cpu_policy(model: BiModePolicy, normalizer: Normalizer, state: dict):
+    """The :class:`~bimode_edu.rollout.TrainedPolicy` a rollout would make of a finished run: a
+    CPU copy of the model in eval mode, with the checkpoint dict ``state`` so far."""
     from .rollout import TrainedPolicy
 
-    cpu = BiModePolicy(model.config)  # the CPU copy a rollout would use, in eval mode
+    cpu = BiModePolicy(model.config)
     cpu.load_state_dict({k: v.cpu() for k, v in model.state_dict().items()})
     cpu.eval()
-    policy = TrainedPolicy.from_parts(cpu, normalizer, state)
-    return teacher_forced_report(policy, demos, state["val_episodes"], state["train_episodes"])
+    return TrainedPolicy.from_parts(cpu, normalizer, state)
 
 
 def _chosen_episodes(episodes: Sequence[int], n: int, where: object) -> list[int]:

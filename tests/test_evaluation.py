@@ -81,6 +81,71 @@ def test_interference_is_the_cross_effect_over_the_demonstrated_range():
     assert clean["physical_by_speed"]["fraction"] == pytest.approx(0.0, abs=1e-12)
 
 
+def response_rows(temporal, physical, seeds=2):
+    """Rows of the response grid (:func:`evaluation.response_trials`) whose features follow the
+    given functions of the two directives."""
+    return [
+        {
+            "y_temp": yt,
+            "y_phys": yp,
+            "seed": s,
+            "temporal": temporal(yt, yp),
+            "physical": physical(yt, yp),
+        }
+        for yt, yp, s in ev.response_trials(range(seeds))
+    ]
+
+
+def test_the_response_grid_covers_both_axes_once():
+    trials = ev.response_trials([7])
+    points = {(yt, yp) for yt, yp, _ in trials}
+    assert len(trials) == len(points) == 5 * 3 + 5 * 3 - 9  # the 3 x 3 trained cells once
+    assert {(0.25, 1.0), (1.0, 0.75), (0.5, 0.5)} <= points and (0.25, 0.75) not in points
+    assert {s for *_, s in trials} == {7}
+
+
+def test_a_dial_on_the_reference_line_has_no_response_error():
+    reference = reference_lines(grid_rows())
+    rows = response_rows(lambda yt, yp: A_T * yt + B_T, lambda yt, yp: A_P * yp + B_P)
+    out = ev.directive_response(rows, reference)
+    for axis in ("temporal", "physical"):
+        assert out[axis]["worst_error_R"] == pytest.approx(0.0, abs=1e-12)
+        assert out[axis]["worst_other_axis_R"] == pytest.approx(0.0, abs=1e-12)
+        assert out[axis]["curves"]["0.5"]["directive"] == [0.0, 0.25, 0.5, 0.75, 1.0]
+
+
+def test_a_switch_between_the_levels_and_a_collapse_at_one_cell_are_caught():
+    """A press that is weak below 0.5 and on the line from there agrees with the line at the
+    trained levels 0 and 0.5 within a tenth of R, yet misses it at 0.25; and a moderate press
+    that vanishes at the slow pace shows as the other axis's influence."""
+    reference = reference_lines(grid_rows())
+    r = reference["physical"].spread
+
+    def press(yt, yp):
+        if yp < 0.5 or (yt == 0.0 and yp == 0.5):
+            return B_P
+        return A_P * yp + B_P
+
+    out = ev.directive_response(response_rows(lambda yt, yp: A_T * yt + B_T, press), reference)
+    phys = out["physical"]
+    assert phys["curves"]["1"]["error_R"][1] == pytest.approx(-0.25 * A_P / r)
+    assert phys["worst_error_R"] == pytest.approx(0.5 * A_P / r)
+    assert phys["worst_at"] == [0.5, 0.0]  # directive 0.5 at the slow pace
+    assert phys["other_axis_R"][2] == pytest.approx(0.5 * A_P / r)
+    assert phys["other_axis_R"][0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_point_no_rollout_reached_is_the_worst():
+    reference = reference_lines(grid_rows())
+    rows = response_rows(lambda yt, yp: A_T * yt + B_T, lambda yt, yp: A_P * yp + B_P)
+    for row in rows:
+        if (row["y_temp"], row["y_phys"]) == (0.25, 1.0):
+            row["temporal"] = float("nan")  # no rollout there completed three strokes
+    out = ev.directive_response(rows, reference)["temporal"]
+    assert out["worst_error_R"] == float("inf") and out["worst_at"] == [0.25, 1.0]
+    assert out["curves"]["1"]["n"][1] == 0
+
+
 def test_settings_and_unseen_levels_reject_bad_values(quick_run, small):
     with pytest.raises(ValueError, match="seeds = 0"):
         ev.EvaluationSettings(seeds=0)

@@ -122,3 +122,58 @@ def test_a_briefly_trained_chunk_moves_like_the_recorded_future(small, tmp_path)
     assert stored["chunk_fidelity"]["all"]["ratio_0.5s"] == pytest.approx(
         fidelity["all"]["ratio_0.5s"]
     )
+
+
+class Shaped:
+    """A policy whose mid-stroke response to the latent is a known curve: along Joint1 (in the
+    follower's direction of motion) a displacement ``pace(z_temp)`` over the chunk, and a press
+    ``press(z_phys)`` at its end; the latent command of each level is the level itself."""
+
+    chunk = K
+    commands = np.array([[0.0, 0.5, 1.0], [0.0, 0.5, 1.0]])
+    levels = (0.0, 0.5, 1.0)
+
+    def __init__(self, demos, pace, press) -> None:
+        self.pace, self.press = pace, press
+        _, follower, leader = at_policy_rate(demos.episodes[0])
+        self.normalizer = Normalizer.fit([follower], [leader])
+
+    def predict(self, state, z_c):
+        b, ramp = len(state), np.linspace(0.0, 1.0, K)
+        out = np.zeros((b, K, 15))
+        out[:, :, 0] = np.sign(state[:, 5:6]) * self.pace(z_c[:, :1]) * ramp  # Joint1
+        out[:, -1, 11:13] = -self.press(z_c[:, 1:2])  # the leader's Joint2/3 torque
+        return out
+
+
+def test_the_directive_map_turns_a_convex_response_into_a_line(demos):
+    from bimode_edu.directives import interpolate_command
+    from bimode_edu.fidelity import directive_map
+
+    pace, press = (lambda z: 0.15 + 0.3 * z**2), (lambda z: z**3)
+    policy = Shaped(demos, pace, press)
+    out = directive_map(policy, demos, range(len(demos)))
+    assert out["note"] == {}
+    grid = np.asarray(out["grid"])
+    for y in (0.25, 0.375, 0.625, 0.75):
+        zt, zp = (
+            interpolate_command(policy.commands, [np.interp(y, grid, out[a])] * 2, policy.levels)
+            for a in ("temporal", "physical")
+        )
+        lo, hi = (0.0, 0.5) if y < 0.5 else (0.5, 1.0)
+        w = (y - lo) / 0.5
+        # force: a line between the levels' presses; pace: a line in stroke duration (1 / pace)
+        assert press(zp[1]) == pytest.approx((1 - w) * press(lo) + w * press(hi), abs=0.01)
+        line = (1 - w) / pace(lo) + w / pace(hi)
+        assert 1 / pace(zt[0]) == pytest.approx(line, rel=0.02)
+    assert np.interp(0.25, grid, out["physical"]) > 0.35  # z^3: far past the linear 0.25
+    for axis in ("temporal", "physical"):  # every level stays where it is
+        assert np.interp([0.0, 0.5, 1.0], grid, out[axis]) == pytest.approx([0.0, 0.5, 1.0])
+
+
+def test_a_response_that_does_not_rise_keeps_the_linear_latent(demos):
+    from bimode_edu.fidelity import directive_map
+
+    out = directive_map(Shaped(demos, lambda z: 0.2 + 0 * z, lambda z: z), demos, [0, 1, 2])
+    assert out["temporal"] == out["grid"] and "do not rise" in out["note"]["temporal"]
+    assert "physical" not in out["note"]

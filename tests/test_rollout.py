@@ -9,6 +9,7 @@ import pytest
 
 from bimode_edu.bilateral import FollowerController
 from bimode_edu.dataset import Normalizer
+from bimode_edu.directives import LEVELS
 from bimode_edu.episode import run_episode
 from bimode_edu.metrics import episode_features
 from bimode_edu.robot import ArmIndex, joint_limits, load_model
@@ -69,9 +70,17 @@ def test_directives_interpolate_between_the_level_medians(quick_run):
     _, path = quick_run
     policy = TrainedPolicy(path)
     c = policy.commands
-    assert np.allclose(policy.latent(0.0, 1.0), [c[0, 0], c[1, 2]])
+    assert policy.directive_map is not None  # every finished run stores one
+    for y in LEVELS:  # the map keeps every level at its own median
+        assert np.allclose(policy.latent(y, y), [c[0, LEVELS.index(y)], c[1, LEVELS.index(y)]])
+    policy.directive_map = None  # without it: linear between the medians
     assert np.allclose(
         policy.latent(0.25, 0.75), [(c[0, 0] + c[0, 1]) / 2, (c[1, 1] + c[1, 2]) / 2]
+    )
+    grid = np.linspace(0, 1, 5)
+    policy.directive_map = {"grid": grid, "temporal": grid, "physical": grid**2}
+    assert np.allclose(
+        policy.latent(0.75, 0.5), [(c[0, 1] + c[0, 2]) / 2, c[1, 0] / 2 + c[1, 1] / 2]
     )
     for bad in (1.5, -0.1, float("nan"), "fast"):
         with pytest.raises(ValueError, match=r"y_temp = .*expected a number in \[0, 1\]"):
