@@ -149,6 +149,9 @@ def _train(args: argparse.Namespace) -> int:
     from .train import resolve_device, train
 
     overrides = {} if args.steps is None else {"steps": args.steps}
+    for name in TRAINING_INPUTS:
+        if getattr(args, name) is not None:
+            overrides[name] = getattr(args, name)
     config = PolicyConfig.named(args.config, args.preset, **overrides)
     device = resolve_device(args.device)
     out = check_output_dir(args.out or f"out/train/{args.config}-{args.preset}-s{args.seed}")
@@ -235,7 +238,9 @@ def _rollout(args: argparse.Namespace) -> int:
     if args.time_limit is not None:
         options["time_limit"] = args.time_limit
     dataset = load_dataset(args.dataset or ensure_dataset(5, progress=not args.no_progress))
-    run = _rollout_grid if args.grid else _rollout_one
+    if args.grid and args.response:
+        raise ValueError("--grid and --response: choose one")
+    run = _rollout_grid if args.grid else _rollout_response if args.response else _rollout_one
     summary, written, wall = run(args, policy, dataset, options, out)
     write_json(
         out / "summary.json",
@@ -305,6 +310,52 @@ def _rollout_grid(args, policy, dataset, options: dict, out: Path) -> tuple[dict
     return summary, "adherence.png, summary.json", wall
 
 
+def _rollout_response(args, policy, dataset, options: dict, out: Path) -> tuple[dict, str, float]:
+    """``rollout --response``: each axis's directive at 0 .. 1 x the other's levels x --seeds
+    rollouts, the response figure and the worst point per axis printed."""
+    import matplotlib.pyplot as plt
+
+    from .evaluation import (
+        EvaluationSettings,
+        dataset_reference,
+        directive_response,
+        response_trials,
+        rollout_rows,
+    )
+    from .files import save_figure
+    from .results_plots import plot_response
+
+    settings = EvaluationSettings(
+        execution=options["execution"],
+        ensemble_m=options["ensemble_m"],
+        time_limit=options.get("time_limit"),
+    )
+    reference = dataset_reference(dataset)
+    start = time.perf_counter()
+    trials = response_trials(range(args.first_seed, args.first_seed + args.seeds))
+    rows = rollout_rows(policy, trials, settings, progress=not args.no_progress)
+    wall = time.perf_counter() - start
+    response = directive_response(rows, reference)
+    fig = plot_response(
+        {policy.config.name: [response]}, {k: v.to_dict() for k, v in reference.items()}
+    )
+    save_figure(fig, out / "response.png")
+    plt.close(fig)
+    print(f"{len(rows)} rollouts in {wall:.0f} s, {sum(r['success'] for r in rows)} successes")
+    print(response_line(response))
+    return {"rows": rows, "response": response}, "response.png, summary.json", wall
+
+
+def response_line(response: dict) -> str:
+    """One line of :func:`~bimode_edu.evaluation.directive_response`: per axis the worst point
+    and where, and the other directive's largest influence (units of R)."""
+    return "; ".join(
+        f"{name} directive: worst point {a['worst_error_R']:.3f} R at (directive, other) "
+        f"{a['worst_at']}, influence of the other directive {a['worst_other_axis_R']:.3f} R"
+        for name, a in (("force", response["physical"]), ("speed", response["temporal"]))
+    )
+
+
 def _rollout_one(args, policy, dataset, options: dict, out: Path) -> tuple[dict, str, float]:
     """``rollout``: one rollout at --speed, --force, --seed; its figure beside the nearest
     condition's demonstrations and its meshcat page: (summary, files written, wall time s)."""
@@ -349,9 +400,15 @@ def _evaluate(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .evaluation import EvaluationSettings, evaluate_policy, find_dataset
+    from .evaluation import (
+        EvaluationSettings,
+        evaluate_policy,
+        find_dataset,
+        response_of,
+        unseen_levels,
+    )
     from .files import check_output_dir, provenance, save_figure, write_json
-    from .results_plots import plot_adherence_grid
+    from .results_plots import plot_adherence_grid, plot_response
     from .train import load_checkpoint
 
     settings = EvaluationSettings(
@@ -363,10 +420,18 @@ def _evaluate(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out)
     state = load_checkpoint(_existing(args.checkpoint, "--checkpoint"))
     dataset = args.dataset or find_dataset(state, args.checkpoint)
-    result = evaluate_policy(args.checkpoint, dataset, settings, progress=not args.no_progress)
-    fig = plot_adherence_grid({state["config"]["name"]: [result]}, result["reference"])
-    save_figure(fig, out / "adherence.png")
-    plt.close(fig)
+    progress = not args.no_progress
+    result = evaluate_policy(args.checkpoint, dataset, settings, progress=progress)
+    unseen = unseen_levels(args.checkpoint, dataset, result["rows"], settings, progress=progress)
+    result["unseen"] = {k: unseen[k] for k in ("levels", "rows", "axes", "wall_s")}
+    result["response"] = response_of(result, unseen)
+    name = state["config"]["name"]
+    for fname, fig in (
+        ("adherence.png", plot_adherence_grid({name: [result]}, result["reference"])),
+        ("response.png", plot_response({name: [result["response"]]}, result["reference"])),
+    ):
+        save_figure(fig, out / fname)
+        plt.close(fig)
     write_json(out / "metrics.json", {**result, **provenance()}, strict=True)
     lines = [
         f"TSR {result['successes']}/{result['n']} ({result['three_strokes']} with three "
@@ -378,8 +443,9 @@ def _evaluate(args: argparse.Namespace) -> int:
             f"MDE {m['mde_original']:.3f}"
         )
     print("; ".join(lines))
+    print(response_line(result["response"]))
     print(teacher_forced_line(result["teacher_forced"]))
-    print(f"wrote metrics.json, adherence.png to {out}/")
+    print(f"wrote metrics.json, adherence.png, response.png to {out}/")
     return 0
 
 
@@ -440,6 +506,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+#: The training inputs against copycat policies (model.PolicyConfig), as ``train`` options;
+#: 0 for all three trains on the recorded inputs alone, as the paper does.
+TRAINING_INPUTS = {
+    "torque_noise": "std of the noise on the torque inputs in training (normalised; default 2)",
+    "velocity_scale_noise": "log-std of the velocity inputs' scale in training (default 0.5)",
+    "radius_shift": "std of the radius shift in training (m; default 0.004)",
+}
+
+
 def _count(minimum: int):
     """An argparse type: an integer >= ``minimum`` (0 or -3 is refused, never read as "default")."""
 
@@ -457,17 +532,27 @@ def _count(minimum: int):
     return parse
 
 
-def _seconds(text: str) -> float:
-    """An argparse type: a positive, finite number of seconds."""
+def _number(expected: str, positive: bool):
+    """An argparse type: a finite number, > 0 (``positive``) or >= 0; ``expected`` says which in
+    the refusal."""
     import math
 
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text}: expected a positive number of seconds")
-    return value
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a number; expected {expected}"
+            ) from None
+        if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+            raise argparse.ArgumentTypeError(f"{text}: expected {expected}")
+        return value
+
+    return parse
+
+
+_seconds = _number("a positive number of seconds", positive=True)
+_non_negative = _number("a finite number >= 0", positive=False)
 
 
 def _existing(path: str, what: str) -> Path:
@@ -622,6 +707,8 @@ def _train_options(c: argparse.ArgumentParser) -> None:
     """train one policy configuration on the demonstrations"""
     c.add_argument("--seed", type=_count(0), default=0, help="training seed (default 0)")
     c.add_argument("--steps", type=_count(1), default=None, help="override the preset's steps")
+    for name, what in TRAINING_INPUTS.items():
+        c.add_argument(f"--{name.replace('_', '-')}", type=_non_negative, default=None, help=what)
     c.add_argument("--dataset", default=None, help="dataset folder (default: the cached one)")
     c.add_argument("--out", default=None, help="run folder (default out/train/CONFIG-PRESET-sSEED)")
     c.add_argument(
@@ -643,12 +730,20 @@ def _rollout_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="9 conditions x --seeds rollouts: TSR, features per level",
     )
-    c.add_argument("--seeds", type=_count(1), default=5, help="rollouts per condition with --grid")
+    c.add_argument(
+        "--response",
+        action="store_true",
+        help="each directive at 0, 0.25, .., 1 x the other's levels x --seeds rollouts: "
+        "the realised features against the reference line (a dial or a switch?)",
+    )
+    c.add_argument(
+        "--seeds", type=_count(1), default=5, help="rollouts per point with --grid or --response"
+    )
     c.add_argument(
         "--first-seed",
         type=_count(0),
         default=0,
-        help="with --grid: start-pose draws "
+        help="with --grid or --response: start-pose draws "
         "FIRST .. FIRST + SEEDS - 1 (default 0, the evaluation's; choose execution "
         "options on others, e.g. 100)",
     )
@@ -660,7 +755,8 @@ def _rollout_options(c: argparse.ArgumentParser) -> None:
 
 def _evaluate_options(c: argparse.ArgumentParser) -> None:
     """the paper's evaluation of one checkpoint: TSR, MDE and slope ratio per
-    axis against the demonstrations' reference lines"""
+    axis against the demonstrations' reference lines, and the directive response (every
+    directive 0 .. 1 x the other's levels; with the unseen levels' rollouts)"""
     c.add_argument("--checkpoint", required=True, help="a finished training run (checkpoint.pt)")
     c.add_argument(
         "--dataset",

@@ -213,14 +213,15 @@ class Line:
 
     @classmethod
     def from_dict(cls, d: dict) -> Line:
-        """The line :meth:`to_dict` wrote (e.g. an evaluation's stored reference)."""
+        """The line :meth:`to_dict` wrote (e.g. an evaluation's stored reference); only a, b and
+        R are required."""
         return cls(
             slope=float(d["a"]),
             intercept=float(d["b"]),
-            levels=tuple(d["levels"]),
-            means=tuple(d["means"]),
+            levels=tuple(d.get("levels", ())),
+            means=tuple(d.get("means", ())),
             spread=float(d["R"]),
-            n=tuple(d["n"]),
+            n=tuple(d.get("n", ())),
         )
 
 

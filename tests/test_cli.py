@@ -158,6 +158,40 @@ def test_train_cli_quick_run(small, tmp_path, capsys):
     assert "--resume" in capsys.readouterr().err
 
 
+def test_train_cli_sets_the_training_inputs_and_refuses_bad_ones(small, tmp_path, capsys):
+    from bimode_edu.train import load_checkpoint
+
+    out = tmp_path / "copycat"
+    args = ["train", "--preset", "quick", "--steps", "4", "--dataset", str(small)]
+    off = ["--torque-noise", "0", "--velocity-scale-noise", "0", "--radius-shift", "0"]
+    assert main([*args, *off, "--out", str(out), "--no-progress"]) == 0
+    config = load_checkpoint(out / "checkpoint.pt")["config"]
+    assert (config["torque_noise"], config["velocity_scale_noise"], config["radius_shift"]) == (
+        0,
+        0,
+        0,
+    )
+    for bad in ("-1", "nan", "strong"):
+        assert main([*args, "--torque-noise", bad, "--out", str(tmp_path / "x")]) == 2
+        err = capsys.readouterr().err
+        assert "--torque-noise" in err and bad in err and ">= 0" in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_rollout_response_writes_the_curves_of_both_axes(quick_run, small, tmp_path, capsys):
+    out = tmp_path / "response"
+    args = ["rollout", "--checkpoint", str(quick_run[1]), "--dataset", str(small), "--response"]
+    opts = ["--seeds", "1", "--first-seed", "100", "--time-limit", "0.5", "--no-progress"]
+    assert main([*args, *opts, "--out", str(out)]) == 0
+    assert "force directive: worst point" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["rows"]) == 21 and {r["seed"] for r in summary["rows"]} == {100}
+    assert set(summary["response"]) == {"temporal", "physical"}
+    assert (out / "response.png").stat().st_size > 10_000
+    assert main([*args, "--grid", *opts, "--out", str(tmp_path / "both")]) == 2
+    assert "--grid and --response" in capsys.readouterr().err
+
+
 def test_ctrl_c_during_collect_ends_in_one_line_and_the_same_command_finishes(tmp_path):
     """SIGINT (what Ctrl-C sends) to a running ``collect``: exit code 130, one line naming what was
     kept and the command that continues, no traceback; that command then completes the dataset."""

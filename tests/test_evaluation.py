@@ -220,6 +220,9 @@ def test_evaluate_cli_writes_metrics_and_refuses_a_stale_reference(
     assert rc == 0
     metrics = json.loads((out / "metrics.json").read_text(), parse_constant=pytest.fail)
     assert metrics["n"] == 9 and (out / "adherence.png").stat().st_size > 10_000
+    assert len(metrics["unseen"]["rows"]) == 12  # 0.25 and 0.75 on each axis x the other's levels
+    assert set(metrics["response"]) == {"temporal", "physical"}
+    assert (out / "response.png").stat().st_size > 10_000
     copy = tmp_path / "demos"
     shutil.copytree(small, copy)
     data = json.loads((copy / "reference.json").read_text())

@@ -124,6 +124,34 @@ def test_a_briefly_trained_chunk_moves_like_the_recorded_future(small, tmp_path)
     )
 
 
+@pytest.mark.parametrize(
+    ("inputs", "bound"),
+    [
+        ("as trained", lambda frac: frac >= 0.4),  # measured 0.68
+        ("copycat", lambda frac: frac <= 0.2),  # measured 0.05
+    ],
+)
+def test_after_a_minute_of_training_the_command_decides_the_press(small, tmp_path, inputs, bound):
+    """A switch, caught teacher-forced: mid-stroke, the same follower states under the strong
+    and the weak command must predict presses that differ by a good part of what the
+    demonstrations show. A small policy (quick preset, 1500 steps on the nine demonstrations)
+    with the training inputs every preset uses gets there; the same training without the
+    torque noise, the velocity scale and the radius shift (the copycat inputs of the first cpu
+    policies, whose force directive was dead below about 0.4) reads its press from the
+    follower's own torque and posture instead, and must stay below the bound (measured 0.68 and
+    0.05: the second half of this test shows the first half can fail)."""
+    from bimode_edu.model import PolicyConfig
+    from bimode_edu.train import load_checkpoint, train
+
+    off = {"torque_noise": 0.0, "velocity_scale_noise": 0.0, "radius_shift": 0.0}
+    config = PolicyConfig.named(
+        "bimode", "quick", steps=1500, **(off if inputs == "copycat" else {})
+    )
+    path = train(config, small, tmp_path, seed=0, progress=False)
+    stroke = load_checkpoint(path)["teacher_forced"]["directive_leverage"]["physical"]["stroke"]
+    assert bound(stroke["difference_fraction"]), (inputs, stroke)
+
+
 class Shaped:
     """A policy whose mid-stroke response to the latent is a known curve: along Joint1 (in the
     follower's direction of motion) a displacement ``pace(z_temp)`` over the chunk, and a press

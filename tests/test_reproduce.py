@@ -53,6 +53,34 @@ def test_table_aggregates_seeds_in_the_papers_order():
     assert "Table II of the paper" in text and "0.036" in text
 
 
+def test_the_response_table_names_the_worst_point_of_every_seed():
+    from bimode_edu.evaluation import directive_response, response_trials
+
+    def response(dead_zone: float) -> dict:  # at force 0.25 the press is dead_zone (Nm)
+        rows = [
+            {
+                "y_temp": yt,
+                "y_phys": yp,
+                "temporal": -4.0 * yt + 6.0,
+                "physical": 0.03 + (dead_zone if 0 < yp < 0.5 else 0.7 * yp),
+            }
+            for yt, yp, _ in response_trials([0])
+        ]
+        return directive_response(rows, REFERENCE)
+
+    evals = {"bimode": [fake_evaluation(0, 0.1), fake_evaluation(1, 0.1)]}
+    record = results.table(evals, responses={"bimode": [response(0.0), response(0.175)]})
+    summary = record["rows"][0]["response"]["physical"]
+    # seed 0: 0.7 x 0.25 = 0.175 Nm short at 0.25 (0.219 R); seed 1 on the line there
+    assert summary["worst_error_R"]["per_seed"] == pytest.approx([0.175 / 0.8, 0.0], abs=1e-12)
+    assert summary["worst_error_R_max"] == pytest.approx(0.175 / 0.8)
+    assert summary["worst_at"][0] == [0.25, 0.0]
+    assert summary["curves"]["0.5"]["error_R"][1] == pytest.approx(-0.175 / 0.8 / 2)
+    text = results.markdown(record)
+    assert "## Directive response" in text and "(max 0.22)" in text
+    assert "| speed 0.5 | 0.030 (+0.00) | 0.117 (-0.11) |" in text  # Bi-MoDe's curves, seed mean
+
+
 def test_a_seed_without_a_line_is_counted_not_averaged():
     s = results.spread([0.1, float("nan"), 0.3])
     assert s["mean"] == pytest.approx(0.2) and s["n_missing"] == 1
@@ -89,6 +117,7 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
         "profiles.png",
         "seeds.png",
         "unseen.png",
+        "response.png",
         "interference.png",
         "rollout_force_0.html",
         "rollout_force_0.5.html",
@@ -99,6 +128,9 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
         json.loads((folder / name).read_text(), parse_constant=pytest.fail)
     record = load_results(folder)
     assert [r["configuration"] for r in record["rows"]] == list(results.DISPLAY_NAMES)
+    for row in record["rows"]:  # every configuration's directive response, from its unseen study
+        assert set(row["response"]) == {"temporal", "physical"}, row["configuration"]
+    assert "## Directive response" in (folder / "table.md").read_text()
     # A panel with nothing to draw says so in its title (quick policies rarely wipe).
     from bimode_edu.results_plots import plot_seed_spread
 
@@ -116,6 +148,7 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
         assert prov["stages"][name]["ran_beside"] == "evaluate"
         assert prov["stages"][name]["wall_s"] == prov["stages"]["evaluate"]["wall_s"]
     assert prov["preset"] == "quick" and prov["training_seeds"] == [0]
+    assert prov["stages"]["unseen"]["items"] == 4  # one study per checkpoint
     assert len(prov["checkpoints"]) == 4 and prov["machine"]["cpus"] >= 1
     assert (
         "<canvas" in (folder / "rollout_force_1.html").read_text()
