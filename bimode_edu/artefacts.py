@@ -2,7 +2,8 @@
 
 The cache (``$BIMODE_EDU_CACHE`` or ``~/.cache/bimode-edu``) holds one folder per kind:
 ``datasets/KEY/`` (episode files, manifest, reference lines), ``policies/NAME-PRESET-KEY/``
-(checkpoint and loss log), ``evaluations/KEY-KIND.json`` (and showcase folders), ``results/`` (what
+(checkpoint and loss log), ``published/NAME-PRESET-KEY/`` (a published policy's checkpoint, as
+loaded), ``evaluations/KEY-KIND.json`` (and showcase folders), ``results/`` (what
 notebooks 07 and 08 write) and ``locks/``. Each key hashes everything its artefact depends on, the
 format tag included: bumping a tag below makes the artefacts of the old format unreachable
 instead of misread.
@@ -21,6 +22,9 @@ EPISODE_FORMAT = "bimode-edu-episode/1"
 DATASET_FORMAT = "bimode-edu-dataset/1"
 #: A training checkpoint (:mod:`~bimode_edu.train`); 4: the decoder stream starts from its queries.
 CHECKPOINT_FORMAT = "bimode-edu-policy/4"
+#: A published policy: ``model.safetensors`` (weights only) + ``config.json`` (everything else a
+#: finished checkpoint holds but its training state), listed with their SHA-256 in ``index.json``.
+PUBLISHED_FORMAT = "bimode-edu-published-policy/1"
 #: One checkpoint's cached evaluation (:mod:`~bimode_edu.evaluation`).
 EVALUATION_FORMAT = "bimode-edu-evaluation/2"
 #: The recorded rollouts behind the results' meshcat pages (:mod:`~bimode_edu.reproduce`).

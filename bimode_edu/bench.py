@@ -61,7 +61,7 @@ def run_benchmarks(
     rollouts = {}
     if with_rollouts:
         from .model import PolicyConfig
-        from .rollout import TrainedPolicy
+        from .policy import TrainedPolicy
         from .train import ensure_policy
 
         cpu_policy = TrainedPolicy(ensure_policy(PolicyConfig.named("bimode", "cpu")))
@@ -232,7 +232,8 @@ def rollout_timings(policy=None) -> dict[str, float]:
     until its three strokes are done or its time limit (wall seconds, one timed run each).
     ``policy``: a checkpoint path or TrainedPolicy instead of the cached cpu-preset one."""
     from .model import PolicyConfig
-    from .rollout import TrainedPolicy, run_rollout, run_rollouts
+    from .policy import TrainedPolicy
+    from .rollout import run_rollout, run_rollouts
     from .train import ensure_policy
 
     if policy is None:

@@ -225,7 +225,7 @@ def _rollout(args: argparse.Namespace) -> int:
     from .dataset import load_dataset
     from .files import check_output_dir, provenance, write_json
     from .model import PolicyConfig
-    from .rollout import TrainedPolicy
+    from .policy import TrainedPolicy
     from .train import ensure_policy
 
     out = check_output_dir(args.out)
@@ -408,8 +408,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         unseen_levels,
     )
     from .files import check_output_dir, provenance, save_figure, write_json
+    from .policy import load_checkpoint
     from .results_plots import plot_adherence_grid, plot_response
-    from .train import load_checkpoint
 
     settings = EvaluationSettings(
         seeds=args.seeds,
@@ -467,6 +467,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         command="bimode-edu " + " ".join(sys.argv[1:]),
         device=args.device,
         jobs=args.jobs,
+        retrain=args.retrain,
     )
     stages = record["provenance"]["stages"]
     print(
@@ -480,8 +481,14 @@ def _reproduce(args: argparse.Namespace) -> int:
     )
     print(
         f"wrote {len(record['files'])} files to {Path(args.out) / args.preset}/ "
-        f"(table.md, table.json, figures, HTML, provenance.json)"
+        f"(table.md, table.json, figures, HTML, provenance.json, policies/)"
     )
+    published = sum(c["published"] for c in record["provenance"]["checkpoints"].values())
+    if published:
+        print(
+            f"{published} of {len(record['provenance']['checkpoints'])} policies were the "
+            "published ones (not trained here); --retrain trains them"
+        )
     return 0
 
 
@@ -792,6 +799,12 @@ def _reproduce_options(c: argparse.ArgumentParser) -> None:
         default=None,
         help="worker processes for the "
         "independent trainings and evaluations (default: one per core)",
+    )
+    c.add_argument(
+        "--retrain",
+        action="store_true",
+        help="train every run (reusing only this machine's own cached trainings) instead of "
+        "loading the published policies of the same configuration, seed and dataset",
     )
 
 

@@ -41,7 +41,8 @@ from .directives import AXES, LEVELS, speed_batches
 from .fidelity import teacher_forced_report
 from .files import sha256_file, write_json
 from .metrics import Line, compare_lines, fit_line, reference_lines, state_features
-from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, TrainedPolicy, run_rollouts
+from .policy import TrainedPolicy
+from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, run_rollouts
 
 #: Directive levels never demonstrated, asked for by the unseen-levels study.
 UNSEEN_LEVELS = (0.25, 0.75)

@@ -25,13 +25,13 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from typing import Protocol
 
 import numpy as np
 
 from .dataset import POLICY_RATE_HZ, Demonstrations, at_policy_rate
 from .demonstrator import PRESS_RAMP, SETTLE
 from .directives import LEVELS, interpolate_command
+from .policy import TrainedPolicy
 from .robot import N_JOINTS
 
 #: Horizons (s after the state) of the displacement ratios.
@@ -42,22 +42,7 @@ HORIZONS_S = (0.1, 0.5)
 BATCH = 256
 
 
-class ChunkPredictor(Protocol):
-    """What the checks need of a policy (:class:`~bimode_edu.rollout.TrainedPolicy` has it)."""
-
-    chunk: int
-    commands: np.ndarray  # (S, 3) latent command per axis and level
-    levels: tuple[float, ...]
-
-    def latent(self, y_temp: float, y_phys: float) -> np.ndarray: ...  # (S,)
-
-    def predict(self, state: np.ndarray, z_c: np.ndarray) -> np.ndarray: ...  # (B, k, 15)
-
-    @property
-    def normalizer(self): ...
-
-
-def _predict(policy: ChunkPredictor, states: np.ndarray, z_c: np.ndarray) -> np.ndarray:
+def _predict(policy: TrainedPolicy, states: np.ndarray, z_c: np.ndarray) -> np.ndarray:
     """Chunks (N, k, 15) in physical units for states (N, 15) and commands (N, S), batched."""
     return np.concatenate(
         [
@@ -78,7 +63,7 @@ def _ratio(pred: np.ndarray, rec: np.ndarray) -> float:
 
 
 def chunk_fidelity(
-    policy: ChunkPredictor, demos: Demonstrations, episodes: Sequence[int] | None = None
+    policy: TrainedPolicy, demos: Demonstrations, episodes: Sequence[int] | None = None
 ) -> dict:
     """Teacher-forced chunks of ``episodes`` (default: every episode of ``demos``; pass the
     checkpoint's held-out ones) against the recorded leader, per speed level and overall.
@@ -225,7 +210,7 @@ def _phase_samples(demos: Demonstrations, idx: Sequence[int], k: int):
 
 
 def directive_leverage(
-    policy: ChunkPredictor,
+    policy: TrainedPolicy,
     demos: Demonstrations,
     episodes: Sequence[int] | None = None,
     levels: Sequence[float] = LEVELS,
@@ -285,7 +270,7 @@ def directive_leverage(
 MAP_GRID = np.linspace(0.0, 1.0, 17)
 
 
-def directive_map(policy: ChunkPredictor, demos: Demonstrations, episodes: Sequence[int]) -> dict:
+def directive_map(policy: TrainedPolicy, demos: Demonstrations, episodes: Sequence[int]) -> dict:
     """Where each directive between the levels should sit on the latent path, so that the
     policy's response is a line between its own responses at the levels (a dial, not a switch).
 
@@ -355,7 +340,7 @@ def _leverage(lo: dict, hi: dict) -> dict:
 
 
 def teacher_forced_report(
-    policy: ChunkPredictor,
+    policy: TrainedPolicy,
     demos: Demonstrations,
     held_out: Sequence[int],
     training: Sequence[int],

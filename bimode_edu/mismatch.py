@@ -15,7 +15,7 @@ import torch
 
 from .dataset import ChunkDataset, load_dataset
 from .directives import commands_at_levels
-from .train import load_policy
+from .policy import load_policy
 
 
 def _l1(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> float:

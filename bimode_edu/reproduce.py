@@ -45,10 +45,11 @@ from .evaluation import (
 )
 from .files import atomic_write, file_lock, provenance, save_figure, write_json
 from .model import PRESETS, PolicyConfig
+from .policy import finished, install_published, load_checkpoint, publish
 from .pool import THREADS, Job, default_workers, run_jobs
 from .results import DISPLAY_NAMES, markdown, table, unseen_markdown
 from .settings import bar_disable
-from .train import ensure_policy, finished, load_checkpoint, policy_dir, resolve_device
+from .train import ensure_policy, policy_dir, published_key, resolve_device
 
 #: Rollouts per condition and time limit of each preset's evaluation. The quick preset's policy
 #: trains for seconds and does not wipe; its short limit keeps CI fast while running every stage.
@@ -83,6 +84,7 @@ class Experiment:
     seeds: int = 1
     device: str = "cpu"
     jobs: int | None = None  # worker processes; None: one per core
+    retrain: bool = False  # train every run rather than use the published policies
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -168,7 +170,8 @@ class _Stages:
 
 def _showcase(checkpoint: Path, dataset: Path, settings: EvaluationSettings, progress: bool):
     """Bi-MoDe rollouts at :data:`SHOWCASE` (cached): Joint2/3 traces and meshcat HTMLs."""
-    from .rollout import TrainedPolicy, run_rollouts
+    from .policy import TrainedPolicy
+    from .rollout import run_rollouts
     from .viz import episode_scene
 
     kind = json.dumps([SHOWCASE_FORMAT, SHOWCASE_FPS, SHOWCASE])
@@ -221,11 +224,20 @@ def _steps_done(checkpoint: Path, steps: int) -> int:
         return 0
 
 
-def _train_job(name: str, preset: str, seed: int, n_demos: int, device: str, report=None) -> str:
-    """Worker: one training of the ablation (cached, resumed if stopped)."""
+def _train_job(
+    name: str, preset: str, seed: int, n_demos: int, device: str, retrain: bool, report=None
+) -> str:
+    """Worker: one training of the ablation (cached, resumed if stopped; published unless
+    ``retrain``)."""
     config = PolicyConfig.named(name, preset)
     path = ensure_policy(
-        config, seed=seed, demos_per_condition=n_demos, progress=False, device=device, report=report
+        config,
+        seed=seed,
+        demos_per_condition=n_demos,
+        progress=False,
+        device=device,
+        report=report,
+        retrain=retrain,
     )
     return str(path)
 
@@ -279,11 +291,14 @@ def reproduce(
     command: str | None = None,
     device: str = "cpu",
     jobs: int | None = None,
+    retrain: bool = False,
 ) -> dict:
-    """Run (or resume) the whole experiment and write ``out/<preset>/``; returns the record
-    written as ``table.json`` with the paths of every artefact under ``"files"``. Two runs of
-    one preset at once take turns (a lock in the cache); the second reuses the first's work."""
-    plan = Experiment(preset, seeds, device, jobs)
+    """Run (or resume) the whole experiment and write ``out/<preset>/``, its policies published
+    in ``out/<preset>/policies/``; returns the record written as ``table.json`` with the paths of
+    every artefact under ``"files"``. The published policies of a matching configuration, seed
+    and dataset stand in for trainings unless ``retrain``. Two runs of one preset at once take
+    turns (a lock in the cache); the second reuses the first's work."""
+    plan = Experiment(preset, seeds, device, jobs, retrain)
     with file_lock(cache_dir("locks") / f"reproduce-{preset}.lock"):
         return _run(plan, Path(out), progress, command)
 
@@ -300,6 +315,10 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
     )
     bar = stages.start("report", 1, progress)
     record, files = _report(plan, demos, evaluations, unseen, show, show_dir, out / plan.preset)
+    # The run's policies, published beside its results (weights only; policy.publish).
+    policies = out / plan.preset / "policies"
+    index = publish({p.parent.name: p for p in checkpoints.values()}, policies)
+    files["policies/index.json"] = policies / "index.json"
     stages.finish("report", bar)
     prov = {
         **code,
@@ -312,9 +331,14 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
         "evaluation": asdict(plan.settings),
         "dataset_key": demos.manifest["dataset_key"],
         "checkpoints": {
-            f"{n}-s{s}": {"sha256": _sha(p), "cache": p.parent.name}
+            f"{n}-s{s}": {
+                "sha256": _sha(p),
+                "cache": p.parent.name,
+                "published": p.parent.parent.name == "published",  # not trained by this run
+            }
             for (n, s), p in checkpoints.items()
         },
+        "published_policies": index["policies"],
         "machine": _machine(),
         "stages": stages.record,
         "wall_s": time.perf_counter() - started,
@@ -346,19 +370,34 @@ def _dataset_stage(plan: Experiment, stages: _Stages, progress: bool):
     return dataset, demos
 
 
-def _train_jobs(runs, preset: str, dataset: Path, device: str) -> tuple[list[Job], set]:
-    """One pool job per (configuration, seed) of ``runs``, and the runs already finished."""
+def _train_jobs(
+    runs, preset: str, dataset: Path, device: str, retrain: bool = False
+) -> tuple[list[Job], set]:
+    """One pool job per (configuration, seed) of ``runs``, and the runs already finished (in the
+    cache or, unless ``retrain``, published: :func:`~bimode_edu.train.ensure_policy`)."""
     steps = PRESETS[preset]["steps"]
     jobs, cached_runs = [], set()
     for name, s in runs:
         config = PolicyConfig.named(name, preset)
-        ckpt = policy_dir(config, s, dataset, device) / "checkpoint.pt"
+        out = policy_dir(config, s, dataset, device)
+        ckpt = out / "checkpoint.pt"
+        if not finished(ckpt) and not retrain and device == "cpu":
+            key = published_key(config, s, dataset)
+            ckpt = install_published(out.name, preset, key) or ckpt
         if finished(ckpt):
             cached_runs.add((name, s))
-        args = (name, preset, s, DEMOS_PER_CONDITION[preset], device)
+        args = (name, preset, s, DEMOS_PER_CONDITION[preset], device, retrain)
         done = _steps_done(ckpt, steps)
         jobs.append(Job(_run_key(name, s), _train_job, args, size=steps, done=done))
     return jobs, cached_runs
+
+
+def checkpoint_path(entry: dict) -> Path:
+    """Where this machine's cache keeps the checkpoint of one of ``provenance["checkpoints"]``'s
+    entries: a training's folder, or a published policy's as installed."""
+    return cache_dir("published" if entry.get("published") else "policies") / (
+        entry["cache"] + "/checkpoint.pt"
+    )
 
 
 def ensure_policies(
@@ -366,12 +405,14 @@ def ensure_policies(
     preset: str = "cpu",
     progress: bool = True,
     jobs: int | None = None,
+    retrain: bool = False,
 ) -> dict[tuple[str, int], Path]:
-    """The checkpoints of ``runs`` (configuration, training seed) of ``preset``, from the cache
-    or trained (resumed) side by side in the worker pool, one per core, as ``reproduce`` trains
-    them (the same cache, so either reuses the other's work); one bar counts their steps."""
+    """The checkpoints of ``runs`` (configuration, training seed) of ``preset``, from the cache,
+    published (unless ``retrain``), or trained (resumed) side by side in the worker pool, one per
+    core, as ``reproduce`` trains them (the same cache, so either reuses the other's work); one
+    bar counts their steps."""
     dataset = ensure_dataset(DEMOS_PER_CONDITION[preset], progress=progress)
-    pool_jobs, _ = _train_jobs(runs, preset, dataset, "cpu")
+    pool_jobs, _ = _train_jobs(runs, preset, dataset, "cpu", retrain)
     steps = PRESETS[preset]["steps"]
     bar = tqdm(total=steps * len(runs), desc="train", unit="step", disable=bar_disable(progress))
     try:
@@ -386,7 +427,7 @@ def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: boo
     their checkpoints' paths."""
     preset, runs = plan.preset, plan.runs
     steps = PRESETS[preset]["steps"]
-    jobs, cached_runs = _train_jobs(runs, preset, dataset, plan.device)
+    jobs, cached_runs = _train_jobs(runs, preset, dataset, plan.device, plan.retrain)
     bar = stages.start("train", len(runs), progress, total=steps * len(runs), unit="step")
     # Trainings on an accelerator share it one after another; CPU trainings take a core each.
     paths = run_jobs(jobs, plan.workers if plan.device == "cpu" else 1, bar, name="train")

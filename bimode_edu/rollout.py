@@ -37,25 +37,23 @@ import time as _time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
-import torch
 
 from .bilateral import BilateralConfig, FollowerController
-from .dataset import Normalizer, ticks_per_step
+from .dataset import ticks_per_step
 from .demonstrator import HOLD, draw_operator, start_pose
 from .directives import (
     LEVELS,
     N_STROKES,
     check_directive,
     grid_trials,
-    interpolate_command,
     speed_batches,
 )
 from .episode import Episode, TaskProbe, TrialRecord, split_batch
-from .metrics import detect_strokes, state_features
+from .metrics import detect_strokes, state_features, summarise_levels
+from .policy import TrainedPolicy
 from .pool import torch_threads
-from .robot import N_JOINTS, ArmIndex, joint_limits
+from .robot import N_JOINTS
 from .sim import BilateralSim
 from .whiteboard import SCENE, STROKE_AMPLITUDE, initial_pose
 
@@ -72,115 +70,6 @@ CONTACT_SHARE = 0.9
 #: A stroke goes from one end to the other and back: Joint1 swings at least this share of the
 #: demonstrations' nominal 2 x STROKE_AMPLITUDE (0.9 rad).
 MIN_SWING_FRACTION = 0.8
-#: How far (in normalised units, std) the scene's start state may lie from the training data.
-MAX_START_Z = 8.0
-
-
-class TrainedPolicy:
-    """A finished checkpoint ready to drive the follower: model, normaliser, latent commands.
-
-    ``predict(state, z_c)``: follower states (B, 15) and latent commands (B, S), in physical
-    units, to leader chunks (B, k, 15) in physical units.
-    """
-
-    def __init__(self, path: str | os.PathLike) -> None:
-        from .train import load_policy
-
-        self._setup(path, *load_policy(path))
-
-    @classmethod
-    def from_parts(
-        cls, model, normalizer: Normalizer, checkpoint: dict, name: object = "(in memory)"
-    ) -> TrainedPolicy:
-        """A policy from a model in memory (put in eval mode) and its checkpoint dict, which must
-        hold the latent commands: e.g. at the end of a training run, before anything is written."""
-        self = cls.__new__(cls)
-        self._setup(name, model, normalizer, checkpoint)
-        return self
-
-    def _setup(self, path, model, normalizer: Normalizer, checkpoint: dict) -> None:
-        self.path = path
-        self.model, self.normalizer, self.checkpoint = model.eval(), normalizer, checkpoint
-        self.config = self.model.config
-        self.commands = np.asarray(self.checkpoint["latent_commands"], dtype=float)  # (S, 3)
-        self.levels = tuple(self.checkpoint.get("levels", LEVELS))
-        # A level that no training demonstration had (a run on a few chosen episodes) has no
-        # command (NaN); every axis needs at least one.
-        if (
-            self.commands.shape != (self.config.latent_c, len(self.levels))
-            or not np.isfinite(self.commands).any(axis=1).all()
-        ):
-            raise ValueError(
-                f"{path}: latent commands {self.commands.shape} are not one value "
-                f"per axis and level {self.levels}"
-            )
-        self.longest_demonstration_s = self.checkpoint.get("longest_demonstration_s")
-        # Where a directive between the levels sits on the latent path (fidelity.directive_map);
-        # a checkpoint written before the map existed interpolates the latent linearly.
-        self.directive_map = self.checkpoint.get("directive_map")
-
-    @property
-    def chunk(self) -> int:
-        return self.config.chunk
-
-    def latent(self, y_temp: float, y_phys: float) -> np.ndarray:
-        """z_c (S,) for a directive in [0, 1]^2 (checked): :meth:`command`."""
-        return self.command(check_directive("y_temp", y_temp), check_directive("y_phys", y_phys))
-
-    def command(self, y_temp: float, y_phys: float) -> np.ndarray:
-        """z_c (S,) for a directive already checked: each directive first placed on its axis's
-        latent path by the checkpoint's :func:`~bimode_edu.fidelity.directive_map` (a level
-        stays where it is), then piecewise-linear between the level medians (held at the
-        nearest level with a command beyond the ones trained on)."""
-        if self.directive_map is not None:
-            grid = self.directive_map["grid"]
-            y_temp = float(np.interp(y_temp, grid, self.directive_map["temporal"]))
-            y_phys = float(np.interp(y_phys, grid, self.directive_map["physical"]))
-        return interpolate_command(self.commands, (y_temp, y_phys), self.levels)
-
-    @torch.no_grad()
-    def predict(self, state: np.ndarray, z_c: np.ndarray) -> np.ndarray:
-        n = self.normalizer
-        s = torch.as_tensor(n.state(np.asarray(state)), dtype=torch.float32)
-        z = torch.as_tensor(np.asarray(z_c), dtype=torch.float32)
-        return n.unaction(self.model.act(s, z).double().numpy())
-
-    def check_scene(self, model: mujoco.MjModel, start: np.ndarray) -> None:
-        """Refuse a checkpoint that does not fit the scene: joint count, and normalisation
-        statistics whose angles lie outside the follower's joint range or far from the start
-        state ``start`` (n, 15)."""
-        index = ArmIndex.of(model)
-        n_joints = index.qpos.shape[1]
-        if self.config.state_dim != 3 * n_joints or self.config.action_dim != 3 * n_joints:
-            raise ValueError(
-                f"{self.path}: the policy's state/action sizes "
-                f"{self.config.state_dim}/{self.config.action_dim} do not fit the "
-                f"scene's {n_joints} joints (expected {3 * n_joints})"
-            )
-        check_normalizer_fits(self.normalizer, joint_limits(model, index)[1], start, self.path)
-
-
-def check_normalizer_fits(
-    normalizer: Normalizer, limits: np.ndarray, start: np.ndarray, name: object = "checkpoint"
-) -> None:
-    """Raise if the mean angle of any joint lies outside ``limits`` (5, 2) rad, or the start
-    state (n, 15) is more than :data:`MAX_START_Z` standard deviations from the training mean."""
-    mean = normalizer.state_mean[:N_JOINTS]
-    for j, (m, (lo, hi)) in enumerate(zip(mean, limits, strict=True)):
-        if not lo <= m <= hi:
-            raise ValueError(
-                f"{name}: normalisation mean of Joint{j + 1} is {m:.3f} rad, outside "
-                f"the scene's range [{lo:.3f}, {hi:.3f}] rad: trained on another "
-                "robot or task"
-            )
-    z = np.abs(normalizer.state(np.asarray(start)))
-    if (z > MAX_START_Z).any():
-        e, d = np.unravel_index(int(np.argmax(z)), z.shape)
-        raise ValueError(
-            f"{name}: the scene's start state lies {z[e, d]:.1f} std from the "
-            f"training data in state dimension {d} (more than {MAX_START_Z:g}): the "
-            "normalisation does not fit this scene"
-        )
 
 
 class ChunkExecutor:
@@ -590,8 +479,6 @@ def rollout_grid(
 
 def summarise_rollouts(rollouts: Sequence[Rollout]) -> dict:
     """TSR and per-level features (mean, std, n), grouped as the demonstrations are."""
-    from .metrics import summarise_levels
-
     rows = [{"y_temp": r.y_temp, "y_phys": r.y_phys, **r.features} for r in rollouts]
     return {
         "tsr": float(np.mean([r.success for r in rollouts])),

@@ -7,13 +7,13 @@ its indices from a seeded generator. ``out/checkpoint.pt`` is rewritten atomical
 ``checkpoint_every`` steps with everything needed to continue bit-identically (weights, optimiser,
 step, both random states, the loss log); ``resume=True`` continues from it. At the end the latent
 commands (the median posterior-mean z_c of the training samples at each label level, per axis) are
-computed and stored. ``load_policy`` reads a checkpoint with ``torch.load(weights_only=True)``.
+computed and stored; :mod:`bimode_edu.policy` reads a checkpoint back.
 """
 
 from __future__ import annotations
 
-import io
 import os
+import shutil
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -23,19 +23,22 @@ from tqdm.auto import tqdm
 
 from .artefacts import CHECKPOINT_FORMAT, cache_dir
 from .augment import RadiusShift
+from .collect import ensure_dataset
 from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
 from .directives import LEVELS, N_CONDITIONS, level_indices
 from .fidelity import directive_map, teacher_forced_report
-from .files import atomic_write, check_output_dir, provenance, write_json
+from .files import check_output_dir, provenance, write_json
 from .model import BiModePolicy, PolicyConfig, losses
+from .policy import (
+    TrainedPolicy,
+    _load_weights,
+    _save,
+    finished,
+    install_published,
+    load_checkpoint,
+)
 from .pool import torch_threads
 from .settings import bar_disable
-
-
-def _save(path: Path, state: dict) -> None:
-    buffer = io.BytesIO()
-    torch.save(state, buffer)
-    atomic_write(path, buffer.getvalue())
 
 
 def resolve_device(device: str | torch.device) -> torch.device:
@@ -399,10 +402,8 @@ def _finish(run: _Run, train_set: ChunkDataset, normalizer: Normalizer, demos, o
 
 
 def _cpu_policy(model: BiModePolicy, normalizer: Normalizer, state: dict):
-    """The :class:`~bimode_edu.rollout.TrainedPolicy` a rollout would make of a finished run: a
+    """The :class:`~bimode_edu.policy.TrainedPolicy` a rollout would make of a finished run: a
     CPU copy of the model in eval mode, with the checkpoint dict ``state`` so far."""
-    from .rollout import TrainedPolicy
-
     cpu = BiModePolicy(model.config)
     cpu.load_state_dict({k: v.cpu() for k, v in model.state_dict().items()})
     cpu.eval()
@@ -417,58 +418,6 @@ def _chosen_episodes(episodes: Sequence[int], n: int, where: object) -> list[int
             f"{n} demonstrations in {where}"
         )
     return chosen
-
-
-def load_checkpoint(path: str | os.PathLike) -> dict:
-    """Read a checkpoint safely (``weights_only=True``); errors name the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such checkpoint")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # truncated, corrupt, or not a checkpoint at all
-        raise ValueError(
-            f"{path}: cannot be read as a checkpoint ({type(err).__name__}: {err})"
-        ) from err
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint")
-    return state
-
-
-def load_policy(path: str | os.PathLike, expect: str | None = None):
-    """(model in eval mode, normaliser, checkpoint dict) of a finished training run.
-
-    ``expect`` names the configuration the caller wants (e.g. "bimode"); another one is refused,
-    as is a checkpoint for a robot with other state or action sizes.
-    """
-    state = load_checkpoint(path)
-    config = PolicyConfig.from_dict(state["config"])
-    if expect is not None and config.name != expect:
-        raise ValueError(f"{path}: holds configuration {config.name!r}, expected {expect!r}")
-    if (config.state_dim, config.action_dim) != (15, 15):
-        raise ValueError(
-            f"{path}: state/action sizes {config.state_dim}/{config.action_dim}; "
-            "this robot records 15 (5 joints x angle, velocity, torque)"
-        )
-    if "latent_commands" not in state:
-        raise ValueError(f"{path}: training did not finish (no latent commands); resume it")
-    model = BiModePolicy(config)
-    _load_weights(model, state["model"], path)
-    model.eval()
-    return model, Normalizer.from_dict(state["normalizer"]), state
-
-
-def _load_weights(model: torch.nn.Module, weights: dict, path: str | os.PathLike) -> None:
-    """``model.load_state_dict(weights)``; weights that do not fit the checkpoint's own stored
-    configuration (a damaged or hand-edited file) are refused naming the file."""
-    try:
-        model.load_state_dict(weights)
-    except RuntimeError as err:
-        lines = [line.strip() for line in str(err).splitlines()[1:] if line.strip()]
-        detail = lines[0] if lines else str(err)
-        raise ValueError(
-            f"{path}: its weights do not fit its stored configuration ({detail})"
-        ) from err
 
 
 def policy_dir(
@@ -494,12 +443,10 @@ def policy_dir(
     return cache_dir("policies") / f"{config.name}-{config.preset}-{key}"
 
 
-def finished(path: str | os.PathLike) -> bool:
-    """Whether ``path`` holds a readable checkpoint of a training run that finished."""
-    try:
-        return Path(path).is_file() and "latent_commands" in load_checkpoint(path)
-    except ValueError:
-        return False
+def published_key(config: PolicyConfig, seed: int, dataset: str | os.PathLike) -> dict:
+    """What a published policy must match to stand in for this training: the configuration,
+    the seed and the dataset's key (the folder's name)."""
+    return {"config": config.to_dict(), "seed": seed, "dataset_key": Path(dataset).name}
 
 
 def ensure_policy(
@@ -509,23 +456,26 @@ def ensure_policy(
     progress: bool = True,
     device: str | torch.device = "cpu",
     report: Callable[..., None] | None = None,
+    retrain: bool = False,
 ) -> Path:
-    """The checkpoint of this configuration and seed on the cached dataset: loaded if a finished
-    run is cached, trained (or resumed, if a run was stopped) otherwise (:func:`policy_dir`)."""
-    from .collect import ensure_dataset
-
+    """The checkpoint of this configuration and seed on the cached dataset: a finished run from
+    the cache; else, unless ``retrain``, the published policy of the same configuration, seed and
+    dataset (:func:`~bimode_edu.policy.install_published`); else trained (or resumed, if a run
+    was stopped) into the cache (:func:`policy_dir`), the same weights on the same machine."""
     dev = resolve_device(device)
     dataset = ensure_dataset(demos_per_condition, progress=progress)
     out = policy_dir(config, seed, dataset, dev)
     path = out / "checkpoint.pt"
     if finished(path):
         return path
+    if not retrain and dev.type == "cpu":
+        published = install_published(out.name, config.preset, published_key(config, seed, dataset))
+        if published is not None:
+            return published
     if path.is_file():
         try:
             load_checkpoint(path)
         except ValueError:  # unreadable (e.g. cut off mid-write by an old version): start over
-            import shutil
-
             shutil.rmtree(out)
     return train(
         config,

@@ -177,7 +177,7 @@ class DirectiveExplorer(_DirectiveSliders):
     """Sliders for a trained policy: each release runs a closed-loop rollout at that directive
     and shows it against the demonstrations of the nearest level, in plots and in 3-D.
 
-    ``policy`` is a checkpoint path or a :class:`~bimode_edu.rollout.TrainedPolicy`; ``demos``
+    ``policy`` is a checkpoint path or a :class:`~bimode_edu.policy.TrainedPolicy`; ``demos``
     the demonstrations (``EpisodeData``) to compare with. ``last_rollout`` holds the latest
     :class:`~bimode_edu.rollout.Rollout`. Further keywords go to ``run_rollout``.
     """
@@ -193,7 +193,7 @@ class DirectiveExplorer(_DirectiveSliders):
         fps: float = 15.0,
         **rollout_kwargs,
     ) -> None:
-        from .rollout import TrainedPolicy
+        from .policy import TrainedPolicy
 
         self.policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
         self.demos, self.rollout_kwargs = list(demos), rollout_kwargs

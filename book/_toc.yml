@@ -1,5 +1,6 @@
 # Table of contents: the introduction, the eight notebooks (book/notebooks links to ../notebooks),
-# and the Results chapter rendering the committed full run in book/results/.
+# the Results chapter rendering the committed full run in book/results/, and the reference pages
+# (engineering notes, command reference).
 format: jb-book
 root: intro
 parts:
@@ -16,3 +17,7 @@ parts:
   - caption: Results
     chapters:
       - file: results
+  - caption: Reference
+    chapters:
+      - file: engineering
+      - file: commands

@@ -176,6 +176,24 @@ def test_every_book_page_loads_offline_with_its_images(page, book_url):
     assert not page.external, f"pages fetched from the network: {sorted(set(page.external))}"
 
 
+def test_the_directives_page_shows_policies_that_wipe(page, book_url):
+    """The book is built in full mode on the published policies: notebook 06's page shows its
+    rollout grid's task success and the speed slider's stroke durations at the three levels."""
+    page.goto(f"{book_url}/notebooks/06_directives.html")
+    text = page.locator("article").inner_text()
+    assert "(cpu) policies of training seeds (0, 1, 2)" in text, (
+        "notebook 06 was executed in quick mode: build the book without BIMODE_EDU_QUICK"
+    )
+    tsr = re.search(r"task success rate (\d+)%", text)
+    assert tsr and int(tsr.group(1)) >= 90, tsr
+    for speed, target in (("0.0", 6.0), ("0.5", 4.0), ("1.0", 2.0)):
+        line = re.search(rf"speed slider {speed} \(force 0.5\): \[([\d. ]+)\] s per stroke", text)
+        assert line, f"no speed-slider line for {speed}"
+        durations = [float(x) for x in line.group(1).split()]
+        assert abs(np.mean(durations) - target) <= 0.15 * target, (speed, durations)
+    _shot(page, "book_06_full")
+
+
 def test_results_page_shows_table_figures_and_meshcat(page, book_url):
     page.goto(f"{book_url}/results.html")
     count, broken = _images_decoded(page)

@@ -159,7 +159,7 @@ def test_train_cli_quick_run(small, tmp_path, capsys):
 
 
 def test_train_cli_sets_the_training_inputs_and_refuses_bad_ones(small, tmp_path, capsys):
-    from bimode_edu.train import load_checkpoint
+    from bimode_edu.policy import load_checkpoint
 
     out = tmp_path / "copycat"
     args = ["train", "--preset", "quick", "--steps", "4", "--dataset", str(small)]

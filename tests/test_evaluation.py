@@ -14,7 +14,7 @@ from bimode_edu.cli import main
 from bimode_edu.dataset import load_dataset
 from bimode_edu.directives import LEVELS
 from bimode_edu.metrics import reference_lines
-from bimode_edu.train import load_checkpoint
+from bimode_edu.policy import load_checkpoint
 
 A_T, B_T, A_P, B_P = -4.0, 6.0, 0.7, 0.03
 

@@ -103,15 +103,27 @@ def test_a_briefly_trained_chunk_moves_like_the_recorded_future(small, tmp_path)
     teacher-forced chunk must carry at least half the recorded Joint1 displacement over 0.5 s at
     both speeds. A decoder whose stream starts at zero, with two memory tokens, learns a flat
     chunk here (ratio about 0.05 and 0.2 at this budget): the failure this test exists to catch.
-    The learning rate (1e-3) only makes a one-minute budget enough; both decoders get the same."""
+    The learning rate (1e-3) only makes a one-minute budget enough; both decoders get the same.
+    The training inputs' noise and radius shift are off: they slow this tiny budget's fit (ratios
+    0.06 / 0.14 with the defaults, 0.19 / 0.40 without torque noise, 0.80 / 0.86 without any) and
+    are not what this test is about; the cpu preset's chunks with them are in Table II's report."""
     from bimode_edu.model import PolicyConfig
-    from bimode_edu.rollout import TrainedPolicy
-    from bimode_edu.train import load_checkpoint, train
+    from bimode_edu.policy import TrainedPolicy, load_checkpoint
+    from bimode_edu.train import train
 
     demos = load_dataset(small)
     labels = [tuple(x) for x in demos.labels]
     episodes = [labels.index((1.0, 0.5)), labels.index((0.0, 0.5))]
-    config = PolicyConfig.named("bimode", "quick", chunk=K, steps=1000, lr=1e-3)
+    config = PolicyConfig.named(
+        "bimode",
+        "quick",
+        chunk=K,
+        steps=1000,
+        lr=1e-3,
+        torque_noise=0.0,
+        velocity_scale_noise=0.0,
+        radius_shift=0.0,
+    )
     path = train(config, small, tmp_path, seed=0, progress=False, episodes=episodes)
     fidelity = chunk_fidelity(TrainedPolicy(path), demos, episodes)
     ratios = {level: g["ratio_0.5s"] for level, g in fidelity["by_speed"].items()}
@@ -141,7 +153,8 @@ def test_after_a_minute_of_training_the_command_decides_the_press(small, tmp_pat
     follower's own torque and posture instead, and must stay below the bound (measured 0.68 and
     0.05: the second half of this test shows the first half can fail)."""
     from bimode_edu.model import PolicyConfig
-    from bimode_edu.train import load_checkpoint, train
+    from bimode_edu.policy import load_checkpoint
+    from bimode_edu.train import train
 
     off = {"torque_noise": 0.0, "velocity_scale_noise": 0.0, "radius_shift": 0.0}
     config = PolicyConfig.named(

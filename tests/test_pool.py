@@ -7,8 +7,9 @@ import pytest
 import torch
 
 from bimode_edu.model import PolicyConfig
+from bimode_edu.policy import load_checkpoint
 from bimode_edu.pool import THREADS, Job, run_jobs, torch_threads
-from bimode_edu.train import load_checkpoint, train
+from bimode_edu.train import train
 
 
 class Bar:

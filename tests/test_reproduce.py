@@ -10,8 +10,8 @@ import pytest
 
 from bimode_edu import results
 from bimode_edu.cli import main
+from bimode_edu.policy import load_checkpoint
 from bimode_edu.reproduce import QUICK_NOTE, Experiment, load_results
-from bimode_edu.train import load_checkpoint
 
 REFERENCE = {
     "temporal": {"a": -4.0, "b": 6.0, "R": 4.3},
@@ -150,6 +150,11 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
     assert prov["preset"] == "quick" and prov["training_seeds"] == [0]
     assert prov["stages"]["unseen"]["items"] == 4  # one study per checkpoint
     assert len(prov["checkpoints"]) == 4 and prov["machine"]["cpus"] >= 1
+    # The run's policies, published beside its results and recorded in its provenance.
+    index = json.loads((folder / "policies" / "index.json").read_text())["policies"]
+    assert index == prov["published_policies"]
+    assert sorted(index) == sorted(c["cache"] for c in prov["checkpoints"].values())
+    assert all((folder / "policies" / n / "model.safetensors").is_file() for n in index)
     assert (
         "<canvas" in (folder / "rollout_force_1.html").read_text()
         or "meshcat" in (folder / "rollout_force_1.html").read_text()

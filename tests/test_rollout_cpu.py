@@ -12,7 +12,8 @@ import os
 import pytest
 
 from bimode_edu.directives import LEVELS
-from bimode_edu.rollout import TrainedPolicy, rollout_grid, summarise_rollouts
+from bimode_edu.policy import TrainedPolicy
+from bimode_edu.rollout import rollout_grid, summarise_rollouts
 
 CHECKPOINT = os.environ.get("BIMODE_EDU_CPU_CHECKPOINT")
 pytestmark = pytest.mark.skipif(

@@ -6,7 +6,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from bimode_edu.train import load_checkpoint, load_policy, train
+from bimode_edu.policy import load_checkpoint, load_policy
+from bimode_edu.train import train
 
 
 def test_a_run_ends_with_latent_commands_and_a_loss_log(quick_run):

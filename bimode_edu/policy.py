@@ -1,0 +1,345 @@
+"""A trained policy: the checkpoint format's safe loading and checks, published policies, and
+:class:`TrainedPolicy`, the finished run that rollouts, the teacher-forced checks and the
+evaluation drive.
+
+Below ``train``, ``rollout``, ``fidelity`` and ``evaluation``: each imports from here, and this
+module imports none of them. A checkpoint is read with ``torch.load(weights_only=True)``.
+
+A **published** policy is a finished run in the field's format for shared weights, as LeRobot and
+the Hugging Face Hub lay out pretrained policies: ``NAME/model.safetensors`` (the weights only)
+and ``NAME/config.json`` (the configuration, seed, dataset key, normaliser, latent commands,
+directive map and the training's own checks; no optimiser or random state), listed with their
+SHA-256 in the folder's ``index.json``. ``reproduce`` writes them beside its results
+(``results/<preset>/policies/``); the committed run's are in ``book/results/cpu/policies/`` and
+ship in the wheel. :func:`install_published` checks one against its index and turns it into the
+cache's checkpoint that everything else loads, so that a notebook needs no hour of training.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+from collections.abc import Mapping
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+
+from .artefacts import CHECKPOINT_FORMAT, PUBLISHED_FORMAT, cache_dir
+from .dataset import Normalizer
+from .directives import LEVELS, check_directive, interpolate_command
+from .files import atomic_path, atomic_write, sha256_file, write_json
+from .model import BiModePolicy, PolicyConfig
+from .robot import N_JOINTS, ArmIndex, joint_limits
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict:
+    """Read a checkpoint safely (``weights_only=True``), or a published policy's folder
+    (:func:`read_published`); errors name the file."""
+    path = Path(path)
+    if path.is_dir() and (path / WEIGHTS_FILE).is_file():
+        return read_published(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such checkpoint")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # truncated, corrupt, or not a checkpoint at all
+        raise ValueError(
+            f"{path}: cannot be read as a checkpoint ({type(err).__name__}: {err})"
+        ) from err
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint")
+    return state
+
+
+def load_policy(path: str | os.PathLike, expect: str | None = None):
+    """(model in eval mode, normaliser, checkpoint dict) of a finished training run.
+
+    ``expect`` names the configuration the caller wants (e.g. "bimode"); another one is refused,
+    as is a checkpoint for a robot with other state or action sizes.
+    """
+    state = load_checkpoint(path)
+    config = PolicyConfig.from_dict(state["config"])
+    if expect is not None and config.name != expect:
+        raise ValueError(f"{path}: holds configuration {config.name!r}, expected {expect!r}")
+    if (config.state_dim, config.action_dim) != (15, 15):
+        raise ValueError(
+            f"{path}: state/action sizes {config.state_dim}/{config.action_dim}; "
+            "this robot records 15 (5 joints x angle, velocity, torque)"
+        )
+    if "latent_commands" not in state:
+        raise ValueError(f"{path}: training did not finish (no latent commands); resume it")
+    model = BiModePolicy(config)
+    _load_weights(model, state["model"], path)
+    model.eval()
+    return model, Normalizer.from_dict(state["normalizer"]), state
+
+
+def _load_weights(model: torch.nn.Module, weights: dict, path: str | os.PathLike) -> None:
+    """``model.load_state_dict(weights)``; weights that do not fit the checkpoint's own stored
+    configuration (a damaged or hand-edited file) are refused naming the file."""
+    try:
+        model.load_state_dict(weights)
+    except RuntimeError as err:
+        lines = [line.strip() for line in str(err).splitlines()[1:] if line.strip()]
+        detail = lines[0] if lines else str(err)
+        raise ValueError(
+            f"{path}: its weights do not fit its stored configuration ({detail})"
+        ) from err
+
+
+def finished(path: str | os.PathLike) -> bool:
+    """Whether ``path`` holds a readable checkpoint of a training run that finished."""
+    try:
+        return Path(path).is_file() and "latent_commands" in load_checkpoint(path)
+    except ValueError:
+        return False
+
+
+#: A published policy's files, and the index beside them.
+WEIGHTS_FILE, CONFIG_FILE, INDEX_FILE = "model.safetensors", "config.json", "index.json"
+#: What a published policy leaves out of its checkpoint: the weights (in WEIGHTS_FILE) and the
+#: training state, which only a resumed training needs.
+_NOT_PUBLISHED = ("model", "optimizer", "generator", "torch_rng", "published")
+
+
+def _save(path: Path, state: dict) -> None:
+    """``torch.save(state)`` to ``path`` atomically."""
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    atomic_write(path, buffer.getvalue())
+
+
+def publish(checkpoints: Mapping[str, str | os.PathLike], out: str | os.PathLike) -> dict:
+    """Write each finished checkpoint (its cache folder's name -> path) as a published policy in
+    ``out/NAME/``, then ``out/index.json`` with every file's SHA-256; published policies in
+    ``out`` that are not among them are removed. Returns the index."""
+    out = Path(out)
+    policies = {}
+    for name, path in checkpoints.items():
+        state = load_checkpoint(path)
+        if "latent_commands" not in state:
+            raise ValueError(f"{path}: training did not finish; only finished runs are published")
+        folder = out / name
+        weights = {k: v.detach().cpu().contiguous() for k, v in state["model"].items()}
+        with atomic_path(folder / WEIGHTS_FILE) as tmp:
+            save_file(weights, str(tmp), metadata={"format": PUBLISHED_FORMAT, "name": name})
+        kept = {k: v for k, v in state.items() if k not in _NOT_PUBLISHED}
+        kept["latent_commands"] = torch.as_tensor(kept["latent_commands"]).tolist()
+        config = {
+            "format": PUBLISHED_FORMAT,
+            "name": name,
+            "configuration": PolicyConfig.from_dict(state["config"]).name,
+            "seed": state["seed"],
+            "dataset_key": state["dataset_key"],
+            "checkpoint": kept,
+        }
+        write_json(folder / CONFIG_FILE, config)
+        policies[name] = {
+            "configuration": config["configuration"],
+            "seed": config["seed"],
+            "dataset_key": config["dataset_key"],
+            "sha256": {f: sha256_file(folder / f) for f in (WEIGHTS_FILE, CONFIG_FILE)},
+        }
+    index = {"format": PUBLISHED_FORMAT, "policies": dict(sorted(policies.items()))}
+    write_json(out / INDEX_FILE, index)
+    for stale in out.iterdir():
+        if stale.is_dir() and stale.name not in policies and (stale / CONFIG_FILE).is_file():
+            shutil.rmtree(stale)
+    return index
+
+
+def published_dirs(preset: str) -> list[Path]:
+    """Where published policies of ``preset`` are looked for, in order: the installed package's
+    ``published/<preset>/`` (the wheel ships ``book/results/cpu/policies`` there) and, in a
+    source checkout, ``book/results/<preset>/policies/``."""
+    here = Path(__file__).resolve().parent
+    return [here / "published" / preset, here.parent / "book" / "results" / preset / "policies"]
+
+
+def find_published(name: str, preset: str) -> Path | None:
+    """The folder of the published policy ``name`` (a cache folder's name), or None."""
+    for root in published_dirs(preset):
+        index = root / INDEX_FILE
+        if index.is_file() and name in _read_index(index)["policies"]:
+            return root / name
+    return None
+
+
+def _read_index(path: Path) -> dict:
+    try:
+        index = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise ValueError(
+            f"{path}: cannot be read as an index of published policies ({err})"
+        ) from err
+    if not isinstance(index, dict) or index.get("format") != PUBLISHED_FORMAT:
+        raise ValueError(f"{path}: not a {PUBLISHED_FORMAT} index")
+    return index
+
+
+def read_published(folder: str | os.PathLike, expect: Mapping | None = None) -> dict:
+    """The checkpoint dict of the published policy in ``folder`` (weights from its
+    ``model.safetensors``, everything else from its ``config.json``), after checking both files
+    against the SHA-256 of the ``index.json`` beside them. ``expect``: the "config", "seed" and
+    "dataset_key" the caller needs; a policy with others is refused naming the file."""
+    folder = Path(folder)
+    index_path = folder.parent / INDEX_FILE
+    entry = _read_index(index_path)["policies"].get(folder.name)
+    if entry is None:
+        raise ValueError(f"{folder}: not listed in {index_path}")
+    for file, digest in entry["sha256"].items():
+        path = folder / file
+        if not path.is_file():
+            raise ValueError(f"{path}: missing (listed in {index_path})")
+        if sha256_file(path) != digest:
+            raise ValueError(
+                f"{path}: its SHA-256 does not match {index_path}'s: altered or damaged"
+            )
+    config_path = folder / CONFIG_FILE
+    config = json.loads(config_path.read_text())
+    if config.get("format") != PUBLISHED_FORMAT:
+        raise ValueError(f"{config_path}: not a {PUBLISHED_FORMAT} policy")
+    state = dict(config["checkpoint"])
+    for key, wanted in (expect or {}).items():
+        if state.get(key) != wanted:
+            raise ValueError(
+                f"{config_path}: its {key} {state.get(key)!r} is not the one asked for "
+                f"({wanted!r}); retrain, or publish the run that matches"
+            )
+    state["model"] = load_file(str(folder / WEIGHTS_FILE))
+    state["latent_commands"] = torch.tensor(state["latent_commands"], dtype=torch.float32)
+    state["published"] = {"folder": str(folder), "sha256": entry["sha256"]}
+    return state
+
+
+def install_published(name: str, preset: str, expect: Mapping | None = None) -> Path | None:
+    """The checkpoint of the published policy ``name`` (a :func:`~bimode_edu.train.policy_dir`
+    name) as the cache keeps it (``published/NAME/checkpoint.pt``, written from the checked files
+    on first use), or None where no such policy is published."""
+    folder = find_published(name, preset)
+    if folder is None:
+        return None
+    state = read_published(folder, expect)
+    path = cache_dir("published") / name / "checkpoint.pt"
+    if (
+        finished(path)
+        and load_checkpoint(path).get("published", {}).get("sha256")
+        == (state["published"]["sha256"])
+    ):
+        return path
+    _save(path, state)
+    return path
+
+
+#: How far (in normalised units, std) the scene's start state may lie from the training data.
+MAX_START_Z = 8.0
+
+
+class TrainedPolicy:
+    """A finished checkpoint ready to drive the follower: model, normaliser, latent commands.
+
+    ``predict(state, z_c)``: follower states (B, 15) and latent commands (B, S), in physical
+    units, to leader chunks (B, k, 15) in physical units.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self._setup(path, *load_policy(path))
+
+    @classmethod
+    def from_parts(
+        cls, model, normalizer: Normalizer, checkpoint: dict, name: object = "(in memory)"
+    ) -> TrainedPolicy:
+        """A policy from a model in memory (put in eval mode) and its checkpoint dict, which must
+        hold the latent commands: e.g. at the end of a training run, before anything is written."""
+        self = cls.__new__(cls)
+        self._setup(name, model, normalizer, checkpoint)
+        return self
+
+    def _setup(self, path, model, normalizer: Normalizer, checkpoint: dict) -> None:
+        self.path = path
+        self.model, self.normalizer, self.checkpoint = model.eval(), normalizer, checkpoint
+        self.config = self.model.config
+        self.commands = np.asarray(self.checkpoint["latent_commands"], dtype=float)  # (S, 3)
+        self.levels = tuple(self.checkpoint.get("levels", LEVELS))
+        # A level that no training demonstration had (a run on a few chosen episodes) has no
+        # command (NaN); every axis needs at least one.
+        if (
+            self.commands.shape != (self.config.latent_c, len(self.levels))
+            or not np.isfinite(self.commands).any(axis=1).all()
+        ):
+            raise ValueError(
+                f"{path}: latent commands {self.commands.shape} are not one value "
+                f"per axis and level {self.levels}"
+            )
+        self.longest_demonstration_s = self.checkpoint.get("longest_demonstration_s")
+        # Where a directive between the levels sits on the latent path (fidelity.directive_map);
+        # a checkpoint written before the map existed interpolates the latent linearly.
+        self.directive_map = self.checkpoint.get("directive_map")
+
+    @property
+    def chunk(self) -> int:
+        return self.config.chunk
+
+    def latent(self, y_temp: float, y_phys: float) -> np.ndarray:
+        """z_c (S,) for a directive in [0, 1]^2 (checked): :meth:`command`."""
+        return self.command(check_directive("y_temp", y_temp), check_directive("y_phys", y_phys))
+
+    def command(self, y_temp: float, y_phys: float) -> np.ndarray:
+        """z_c (S,) for a directive already checked: each directive first placed on its axis's
+        latent path by the checkpoint's :func:`~bimode_edu.fidelity.directive_map` (a level
+        stays where it is), then piecewise-linear between the level medians (held at the
+        nearest level with a command beyond the ones trained on)."""
+        if self.directive_map is not None:
+            grid = self.directive_map["grid"]
+            y_temp = float(np.interp(y_temp, grid, self.directive_map["temporal"]))
+            y_phys = float(np.interp(y_phys, grid, self.directive_map["physical"]))
+        return interpolate_command(self.commands, (y_temp, y_phys), self.levels)
+
+    @torch.no_grad()
+    def predict(self, state: np.ndarray, z_c: np.ndarray) -> np.ndarray:
+        n = self.normalizer
+        s = torch.as_tensor(n.state(np.asarray(state)), dtype=torch.float32)
+        z = torch.as_tensor(np.asarray(z_c), dtype=torch.float32)
+        return n.unaction(self.model.act(s, z).double().numpy())
+
+    def check_scene(self, model: mujoco.MjModel, start: np.ndarray) -> None:
+        """Refuse a checkpoint that does not fit the scene: joint count, and normalisation
+        statistics whose angles lie outside the follower's joint range or far from the start
+        state ``start`` (n, 15)."""
+        index = ArmIndex.of(model)
+        n_joints = index.qpos.shape[1]
+        if self.config.state_dim != 3 * n_joints or self.config.action_dim != 3 * n_joints:
+            raise ValueError(
+                f"{self.path}: the policy's state/action sizes "
+                f"{self.config.state_dim}/{self.config.action_dim} do not fit the "
+                f"scene's {n_joints} joints (expected {3 * n_joints})"
+            )
+        check_normalizer_fits(self.normalizer, joint_limits(model, index)[1], start, self.path)
+
+
+def check_normalizer_fits(
+    normalizer: Normalizer, limits: np.ndarray, start: np.ndarray, name: object = "checkpoint"
+) -> None:
+    """Raise if the mean angle of any joint lies outside ``limits`` (5, 2) rad, or the start
+    state (n, 15) is more than :data:`MAX_START_Z` standard deviations from the training mean."""
+    mean = normalizer.state_mean[:N_JOINTS]
+    for j, (m, (lo, hi)) in enumerate(zip(mean, limits, strict=True)):
+        if not lo <= m <= hi:
+            raise ValueError(
+                f"{name}: normalisation mean of Joint{j + 1} is {m:.3f} rad, outside "
+                f"the scene's range [{lo:.3f}, {hi:.3f}] rad: trained on another "
+                "robot or task"
+            )
+    z = np.abs(normalizer.state(np.asarray(start)))
+    if (z > MAX_START_Z).any():
+        e, d = np.unravel_index(int(np.argmax(z)), z.shape)
+        raise ValueError(
+            f"{name}: the scene's start state lies {z[e, d]:.1f} std from the "
+            f"training data in state dimension {d} (more than {MAX_START_Z:g}): the "
+            "normalisation does not fit this scene"
+        )

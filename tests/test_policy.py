@@ -1,0 +1,140 @@
+"""Published policies: written, checked against their index, refused when altered or when they
+do not match what is asked for, used by ensure_policy in place of a training, and the committed
+run's policies load and reproduce their own teacher-forced checks."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from bimode_edu import policy as policy_module
+from bimode_edu.policy import (
+    CONFIG_FILE,
+    INDEX_FILE,
+    WEIGHTS_FILE,
+    TrainedPolicy,
+    install_published,
+    load_checkpoint,
+    publish,
+    read_published,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture()
+def published(quick_run, tmp_path):
+    """The quick run published into tmp_path/policies/NAME: (folder, checkpoint path)."""
+    _, path = quick_run
+    publish({"bimode-quick-test": path}, tmp_path / "policies")
+    return tmp_path / "policies" / "bimode-quick-test", path
+
+
+def test_a_published_policy_is_the_checkpoint_without_its_training_state(published):
+    folder, path = published
+    original, state = load_checkpoint(path), read_published(folder)
+    assert sorted(p.name for p in folder.iterdir()) == [CONFIG_FILE, WEIGHTS_FILE]
+    assert state["model"].keys() == original["model"].keys()
+    assert all(torch.equal(state["model"][k], v) for k, v in original["model"].items())
+    assert torch.equal(state["latent_commands"], original["latent_commands"])
+    assert "optimizer" not in state and state["teacher_forced"] == original["teacher_forced"]
+    index = json.loads((folder.parent / INDEX_FILE).read_text())
+    assert index["policies"]["bimode-quick-test"]["seed"] == original["seed"]
+    # A size budget: weights only, no optimiser state (the checkpoint holds both).
+    assert (folder / WEIGHTS_FILE).stat().st_size < 0.5 * path.stat().st_size
+
+
+def test_an_installed_published_policy_predicts_what_the_trained_one_does(published, monkeypatch):
+    folder, path = published
+    monkeypatch.setenv("BIMODE_EDU_CACHE", str(folder.parent.parent / "cache"))
+    monkeypatch.setattr(policy_module, "published_dirs", lambda preset: [folder.parent])
+    installed = install_published(folder.name, "quick")
+    assert installed is not None and installed.parent.parent.name == "published"
+    assert install_published("bimode-quick-unknown", "quick") is None
+    a, b = TrainedPolicy(path), TrainedPolicy(installed)
+    state = np.array(a.normalizer.state_mean)[None]  # (1, 15)
+    z = a.latent(0.25, 0.75)[None]  # (1, S)
+    np.testing.assert_array_equal(a.predict(state, z), b.predict(state, z))
+    np.testing.assert_array_equal(a.latent(0.3, 0.6), b.latent(0.3, 0.6))  # the directive map
+
+
+@pytest.mark.parametrize("file", [WEIGHTS_FILE, CONFIG_FILE])
+def test_an_altered_file_is_refused_naming_it(published, file):
+    folder, _ = published
+    path = folder / file
+    data = bytearray(path.read_bytes())
+    data[-2] ^= 1
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=f"{path}: its SHA-256 does not match") as err:
+        read_published(folder)
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("key", ["dataset_key", "seed", "config"])
+def test_a_policy_that_does_not_match_what_is_asked_for_is_refused(published, key):
+    folder, path = published
+    original = load_checkpoint(path)
+    expect = {k: original[k] for k in ("config", "seed", "dataset_key")}
+    read_published(folder, expect)  # the matching one loads
+    other = {"dataset_key": "0" * 16, "seed": 7, "config": {**expect["config"], "chunk": 3}}
+    expect[key] = other[key]
+    with pytest.raises(ValueError, match=f"{folder / CONFIG_FILE}: its {key} ") as err:
+        read_published(folder, expect)
+    assert "\n" not in str(err.value) and "retrain" in str(err.value)
+
+
+def test_ensure_policy_uses_a_published_policy_and_retrain_gets_the_same_weights(
+    tmp_path, monkeypatch
+):
+    """A 20-step quick training, published under its cache name, stands in for the training once
+    the cache has lost it; ``retrain=True`` trains again, to the very same weights."""
+    from bimode_edu.model import PolicyConfig
+    from bimode_edu.train import ensure_policy
+
+    monkeypatch.setenv("BIMODE_EDU_CACHE", str(tmp_path / "cache"))
+    root = tmp_path / "shipped"
+    monkeypatch.setattr(policy_module, "published_dirs", lambda preset: [root])
+    config = PolicyConfig.named("bimode", "quick", steps=20)
+    trained = ensure_policy(config, demos_per_condition=1, progress=False)
+    publish({trained.parent.name: trained}, root)
+    weights = load_checkpoint(trained)["model"]
+    trained.unlink()
+    used = ensure_policy(config, demos_per_condition=1, progress=False)
+    assert used.parent.parent.name == "published" and not trained.exists()
+    assert all(torch.equal(load_checkpoint(used)["model"][k], v) for k, v in weights.items())
+    again = ensure_policy(config, demos_per_condition=1, progress=False, retrain=True)
+    assert again == trained
+    assert all(torch.equal(load_checkpoint(again)["model"][k], v) for k, v in weights.items())
+
+
+def _committed() -> Path:
+    return ROOT / "book" / "results" / "cpu" / "policies"
+
+
+@pytest.mark.skipif(not (_committed() / INDEX_FILE).is_file(), reason="no committed policies")
+def test_every_committed_policy_loads_matches_its_hash_and_its_teacher_forced_chunks():
+    """The committed run's published policies: each file's SHA-256 is the one provenance.json
+    records, and each reproduces its own teacher-forced chunk ratios on its held-out
+    demonstrations (the cpu dataset, collected here if not cached: about 20 s)."""
+    from bimode_edu.collect import ensure_dataset
+    from bimode_edu.dataset import load_dataset
+    from bimode_edu.fidelity import chunk_fidelity
+
+    index = json.loads((_committed() / INDEX_FILE).read_text())["policies"]
+    provenance = json.loads((_committed().parent / "provenance.json").read_text())
+    assert provenance["published_policies"] == index and len(index) == 12
+    demos = load_dataset(ensure_dataset(5, progress=False))
+    for name, entry in index.items():
+        assert entry["dataset_key"] == demos.manifest["dataset_key"], name
+        p = TrainedPolicy(_committed() / name)  # checked against the index
+        state = p.checkpoint
+        stored = state["teacher_forced"]["chunk_fidelity"]
+        again = chunk_fidelity(p, demos, state["teacher_forced"]["episodes"])
+        for level, g in stored["by_speed"].items():
+            assert again["by_speed"][level]["ratio_0.5s"] == pytest.approx(
+                g["ratio_0.5s"], abs=1e-3
+            ), (name, level)
