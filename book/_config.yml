@@ -14,7 +14,8 @@ execute:
   execute_notebooks: force
   allow_errors: false
   run_in_temp: false
-  # Notebook 07 trains the 12 ablation policies in full mode when the cache lacks them (~2 h).
+  # Full mode loads the published policies; where none match (another dataset or configuration),
+  # notebook 07 trains all twelve (about an hour), hence the long limit.
   timeout: 10800
 
 html:

@@ -1,23 +1,37 @@
-"""The closed-loop claims of the cpu-preset Bi-MoDe policy (minutes of work: opt in).
+"""The closed-loop claims of the cpu-preset Bi-MoDe policy (about half a minute of rollouts).
 
-Set ``BIMODE_EDU_CPU_CHECKPOINT`` to a finished cpu-preset Bi-MoDe checkpoint, e.g. the one
-``bimode-edu train`` writes to ``out/train/bimode-cpu-s0/checkpoint.pt``.
+By default the committed run's published Bi-MoDe policy of training seed 0
+(``book/results/cpu/policies/``); ``BIMODE_EDU_CPU_CHECKPOINT`` names another finished cpu-preset
+Bi-MoDe checkpoint, e.g. the one ``bimode-edu train`` writes to ``out/train/checkpoint.pt``.
 ``bimode-edu rollout --grid`` measures the same figures and writes them to ``summary.json``.
 """
 
 from __future__ import annotations
 
+import json
 import os
+from pathlib import Path
 
 import pytest
 
 from bimode_edu.directives import LEVELS
-from bimode_edu.policy import TrainedPolicy
+from bimode_edu.policy import INDEX_FILE, TrainedPolicy
 from bimode_edu.rollout import rollout_grid, summarise_rollouts
 
-CHECKPOINT = os.environ.get("BIMODE_EDU_CPU_CHECKPOINT")
+PUBLISHED = Path(__file__).resolve().parents[1] / "book" / "results" / "cpu" / "policies"
+
+
+def _published_bimode() -> str | None:
+    if not (PUBLISHED / INDEX_FILE).is_file():
+        return None
+    index = json.loads((PUBLISHED / INDEX_FILE).read_text())["policies"]
+    names = [n for n, e in index.items() if (e["configuration"], e["seed"]) == ("bimode", 0)]
+    return str(PUBLISHED / names[0]) if names else None
+
+
+CHECKPOINT = os.environ.get("BIMODE_EDU_CPU_CHECKPOINT") or _published_bimode()
 pytestmark = pytest.mark.skipif(
-    not CHECKPOINT, reason="set BIMODE_EDU_CPU_CHECKPOINT to a cpu-preset Bi-MoDe checkpoint"
+    not CHECKPOINT, reason="no published policies; set BIMODE_EDU_CPU_CHECKPOINT to a checkpoint"
 )
 
 
