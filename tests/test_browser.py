@@ -186,10 +186,15 @@ def test_the_directives_page_shows_policies_that_wipe(page, book_url):
     )
     tsr = re.search(r"task success rate (\d+)%", text)
     assert tsr and int(tsr.group(1)) >= 90, tsr
-    for speed, target in (("0.0", 6.0), ("0.5", 4.0), ("1.0", 2.0)):
-        line = re.search(rf"speed slider {speed} \(force 0.5\): \[([\d. ]+)\] s per stroke", text)
+    for speed, nominal in (("0.0", 6.0), ("0.5", 4.0), ("1.0", 2.0)):
+        line = re.search(
+            rf"speed slider {speed} \(force 0.5\): \[([\d. ]+)\] s per stroke over training "
+            r"seeds \(demonstrated pace ([\d.]+) s\)",
+            text,
+        )
         assert line, f"no speed-slider line for {speed}"
-        durations = [float(x) for x in line.group(1).split()]
+        durations, target = [float(x) for x in line.group(1).split()], float(line.group(2))
+        assert abs(target - nominal) <= 0.1 * nominal, (speed, target)  # 6 / 4 / 2 s demonstrated
         assert abs(np.mean(durations) - target) <= 0.15 * target, (speed, durations)
     _shot(page, "book_06_full")
 
