@@ -12,11 +12,10 @@ from bimode_edu.dataset import Normalizer
 from bimode_edu.directives import LEVELS
 from bimode_edu.episode import run_episode
 from bimode_edu.metrics import episode_features
+from bimode_edu.policy import TrainedPolicy, check_normalizer_fits
 from bimode_edu.robot import ArmIndex, joint_limits, load_model
 from bimode_edu.rollout import (
     ChunkExecutor,
-    TrainedPolicy,
-    check_normalizer_fits,
     replay_leader,
     run_rollout,
     run_rollouts,
