@@ -468,6 +468,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         device=args.device,
         jobs=args.jobs,
         retrain=args.retrain,
+        published_evaluations=args.published_evaluations,
     )
     stages = record["provenance"]["stages"]
     print(
@@ -805,6 +806,12 @@ def _reproduce_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="train every run (reusing only this machine's own cached trainings) instead of "
         "loading the published policies of the same configuration, seed and dataset",
+    )
+    c.add_argument(
+        "--published-evaluations",
+        action="store_true",
+        help="read the evaluations published with the published policies instead of rolling "
+        "them out again (the committed run's table in seconds; by default they are measured)",
     )
 
 

@@ -41,7 +41,7 @@ from .directives import AXES, LEVELS, speed_batches
 from .fidelity import teacher_forced_report
 from .files import sha256_file, write_json
 from .metrics import Line, compare_lines, fit_line, reference_lines, state_features
-from .policy import TrainedPolicy
+from .policy import TrainedPolicy, find_published_evaluation, load_checkpoint, policy_digest
 from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, run_rollouts
 
 #: Directive levels never demonstrated, asked for by the unseen-levels study.
@@ -483,10 +483,12 @@ def evaluation_key(
     settings: EvaluationSettings,
     kind: str,
 ) -> str:
-    """Key of an evaluation: the checkpoint's bytes, the dataset, the settings and the kind."""
+    """Key of an evaluation: what the policy does (:func:`~bimode_edu.policy.policy_digest`, the
+    same for a trained checkpoint and its published copy), the dataset, the settings and the
+    kind."""
     text = json.dumps(
         {
-            "checkpoint": sha256_file(checkpoint),
+            "policy": policy_digest(checkpoint),
             "dataset": Path(dataset).name,
             "settings": asdict(settings),
             "kind": kind,
@@ -508,13 +510,22 @@ def evaluation_path(
     return cache_dir("evaluations") / f"{key}-{kind}.json"
 
 
-def _cached(path: Path, compute) -> dict:
-    """The JSON at ``path`` if it is there; otherwise ``compute()``, written there atomically."""
+def _cached(path: Path, compute, preset: str, published: bool) -> dict:
+    """The JSON at ``path`` (this machine's measurement) if it is there; else, when
+    ``published``, the published evaluation of that name (the committed run's measurement of a
+    published policy), read as it is and not copied into the cache; otherwise ``compute()``,
+    written to ``path`` atomically."""
     if path.is_file():
         return json.loads(path.read_text())
-    result = compute()
-    write_json(path, result)
+    result = find_published_evaluation(path.name, preset) if published else None
+    if result is None:
+        result = compute()
+        write_json(path, result)
     return result
+
+
+def _preset(checkpoint: str | os.PathLike) -> str:
+    return str(load_checkpoint(checkpoint)["config"]["preset"])
 
 
 def ensure_evaluation(
@@ -522,13 +533,17 @@ def ensure_evaluation(
     dataset: str | os.PathLike,
     settings: EvaluationSettings | None = None,
     progress: bool = False,
+    published: bool = True,
 ) -> dict:
     """:func:`evaluate_policy`, loaded from the cache when this checkpoint was evaluated with
-    these settings before; written to the cache otherwise."""
+    these settings before, or (``published``) the evaluation published with this very policy
+    (:func:`~bimode_edu.policy.find_published_evaluation`); measured and cached otherwise."""
     settings = settings or EvaluationSettings()
     return _cached(
         evaluation_path(checkpoint, dataset, settings, "grid"),
         lambda: evaluate_policy(checkpoint, dataset, settings, progress),
+        _preset(checkpoint),
+        published,
     )
 
 
@@ -538,16 +553,22 @@ def ensure_unseen(
     trained_rows: Sequence[dict] | None = None,
     settings: EvaluationSettings | None = None,
     progress: bool = False,
+    published: bool = True,
 ) -> dict:
-    """:func:`unseen_levels`, cached as :func:`ensure_evaluation` is. ``trained_rows``: the rows
-    of this checkpoint's evaluation with these settings; default: :func:`ensure_evaluation`'s
-    (read only when the study is not cached)."""
+    """:func:`unseen_levels`, cached (or published) as :func:`ensure_evaluation` is.
+    ``trained_rows``: the rows of this checkpoint's evaluation with these settings; default:
+    :func:`ensure_evaluation`'s (read only when the study is computed)."""
     settings = settings or EvaluationSettings()
 
     def compute() -> dict:
         rows = trained_rows
         if rows is None:
-            rows = ensure_evaluation(checkpoint, dataset, settings)["rows"]
+            rows = ensure_evaluation(checkpoint, dataset, settings, published=published)["rows"]
         return unseen_levels(checkpoint, dataset, rows, settings, progress=progress)
 
-    return _cached(evaluation_path(checkpoint, dataset, settings, "unseen"), compute)
+    return _cached(
+        evaluation_path(checkpoint, dataset, settings, "unseen"),
+        compute,
+        _preset(checkpoint),
+        published,
+    )

@@ -17,16 +17,18 @@ cache's checkpoint that everything else loads, so that a notebook needs no hour 
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
 import shutil
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import torch
+from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 
 from .artefacts import CHECKPOINT_FORMAT, PUBLISHED_FORMAT, cache_dir
@@ -102,6 +104,66 @@ def finished(path: str | os.PathLike) -> bool:
 
 #: A published policy's files, and the index beside them.
 WEIGHTS_FILE, CONFIG_FILE, INDEX_FILE = "model.safetensors", "config.json", "index.json"
+#: The folder, beside the published policies, of their evaluations (``KEY-KIND.json``).
+EVALUATIONS_DIR = "evaluations"
+#: What decides what a policy does, beside its weights: the checkpoint fields
+#: :func:`policy_digest` covers (not the training's log, timing, device or own checks).
+BEHAVIOUR_FIELDS = (
+    "config",
+    "normalizer",
+    "latent_commands",
+    "directive_map",
+    "levels",
+    "longest_demonstration_s",
+    "seed",
+    "dataset_key",
+)
+
+
+def _plain(obj):
+    """``obj`` with tensors and arrays as nested lists (for a canonical JSON text)."""
+    if isinstance(obj, torch.Tensor):
+        return obj.tolist()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, Mapping):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+#: policy_digest's of checkpoint files already read: (path, size, mtime) -> digest.
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def policy_digest(checkpoint: str | os.PathLike | Mapping) -> str:
+    """SHA-256 of what a policy does: its weights (name, dtype, shape, bytes) and the
+    :data:`BEHAVIOUR_FIELDS`. A trained checkpoint and its published copy have the same digest,
+    so that an evaluation of one is an evaluation of the other (the evaluation cache's key)."""
+    if not isinstance(checkpoint, Mapping):
+        path = Path(checkpoint)
+        stat = path.stat() if path.is_file() else None
+        memo = (str(path.resolve()), stat.st_size, stat.st_mtime_ns) if stat else None
+        if memo in _DIGESTS:
+            return _DIGESTS[memo]
+        digest = policy_digest(load_checkpoint(path))
+        if memo:
+            _DIGESTS[memo] = digest
+        return digest
+    state = checkpoint
+    h = hashlib.sha256()
+    for name in sorted(state["model"]):
+        t = state["model"][name].detach().cpu().contiguous()
+        h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
+        h.update(t.numpy().tobytes() if t.dtype != torch.bfloat16 else t.float().numpy().tobytes())
+    fields = {k: _plain(state.get(k)) for k in BEHAVIOUR_FIELDS}
+    h.update(json.dumps(fields, sort_keys=True).encode())
+    return h.hexdigest()
+
+
 #: What a published policy leaves out of its checkpoint: the weights (in WEIGHTS_FILE) and the
 #: training state, which only a resumed training needs.
 _NOT_PUBLISHED = ("model", "optimizer", "generator", "torch_rng", "published")
@@ -114,10 +176,16 @@ def _save(path: Path, state: dict) -> None:
     atomic_write(path, buffer.getvalue())
 
 
-def publish(checkpoints: Mapping[str, str | os.PathLike], out: str | os.PathLike) -> dict:
+def publish(
+    checkpoints: Mapping[str, str | os.PathLike],
+    out: str | os.PathLike,
+    evaluations: Sequence[str | os.PathLike] = (),
+) -> dict:
     """Write each finished checkpoint (its cache folder's name -> path) as a published policy in
-    ``out/NAME/``, then ``out/index.json`` with every file's SHA-256; published policies in
-    ``out`` that are not among them are removed. Returns the index."""
+    ``out/NAME/``, copy ``evaluations`` (the evaluation cache's ``KEY-KIND.json`` files of these
+    policies) into ``out/evaluations/``, then write ``out/index.json`` with every file's
+    SHA-256; published policies and evaluations in ``out`` that are not among them are removed.
+    Returns the index."""
     out = Path(out)
     policies = {}
     for name, path in checkpoints.items():
@@ -126,8 +194,10 @@ def publish(checkpoints: Mapping[str, str | os.PathLike], out: str | os.PathLike
             raise ValueError(f"{path}: training did not finish; only finished runs are published")
         folder = out / name
         weights = {k: v.detach().cpu().contiguous() for k, v in state["model"].items()}
-        with atomic_path(folder / WEIGHTS_FILE) as tmp:
-            save_file(weights, str(tmp), metadata={"format": PUBLISHED_FORMAT, "name": name})
+        metadata = {"format": PUBLISHED_FORMAT, "name": name}
+        if not _holds(folder / WEIGHTS_FILE, weights, metadata):
+            with atomic_path(folder / WEIGHTS_FILE) as tmp:
+                save_file(weights, str(tmp), metadata=metadata)
         kept = {k: v for k, v in state.items() if k not in _NOT_PUBLISHED}
         kept["latent_commands"] = torch.as_tensor(kept["latent_commands"]).tolist()
         config = {
@@ -145,12 +215,39 @@ def publish(checkpoints: Mapping[str, str | os.PathLike], out: str | os.PathLike
             "dataset_key": config["dataset_key"],
             "sha256": {f: sha256_file(folder / f) for f in (WEIGHTS_FILE, CONFIG_FILE)},
         }
-    index = {"format": PUBLISHED_FORMAT, "policies": dict(sorted(policies.items()))}
+    published_evaluations = {}
+    for source in map(Path, evaluations):
+        target = out / EVALUATIONS_DIR / source.name
+        atomic_write(target, source.read_bytes())
+        published_evaluations[source.name] = sha256_file(target)
+    index = {
+        "format": PUBLISHED_FORMAT,
+        "policies": dict(sorted(policies.items())),
+        "evaluations": dict(sorted(published_evaluations.items())),
+    }
     write_json(out / INDEX_FILE, index)
     for stale in out.iterdir():
         if stale.is_dir() and stale.name not in policies and (stale / CONFIG_FILE).is_file():
             shutil.rmtree(stale)
+    for stale in (out / EVALUATIONS_DIR).glob("*.json"):
+        if stale.name not in published_evaluations:
+            stale.unlink()
     return index
+
+
+def _holds(path: Path, weights: Mapping[str, torch.Tensor], metadata: Mapping[str, str]) -> bool:
+    """Whether the safetensors file ``path`` already holds exactly these weights and metadata.
+    (safetensors writes its metadata in no fixed order, so a rewrite of the same weights could
+    change the file's bytes and its published SHA-256.)"""
+    if not path.is_file():
+        return False
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            if f.metadata() != dict(metadata) or set(f.keys()) != set(weights):
+                return False
+            return all(torch.equal(f.get_tensor(k), v) for k, v in weights.items())
+    except Exception:  # unreadable: rewrite it
+        return False
 
 
 def published_dirs(preset: str) -> list[Path]:
@@ -167,6 +264,29 @@ def find_published(name: str, preset: str) -> Path | None:
         index = root / INDEX_FILE
         if index.is_file() and name in _read_index(index)["policies"]:
             return root / name
+    return None
+
+
+def find_published_evaluation(name: str, preset: str) -> dict | None:
+    """The published evaluation ``name`` (an evaluation cache file's name, ``KEY-KIND.json``) of
+    ``preset``'s published policies, checked against its index's SHA-256; None where none is
+    published. Its key covers the policy's digest, the dataset and the settings, so a published
+    evaluation is only found for the policy, data and settings it measured."""
+    for root in published_dirs(preset):
+        index_path = root / INDEX_FILE
+        if not index_path.is_file():
+            continue
+        digest = _read_index(index_path).get("evaluations", {}).get(name)
+        if digest is None:
+            continue
+        path = root / EVALUATIONS_DIR / name
+        if not path.is_file():
+            raise ValueError(f"{path}: missing (listed in {index_path})")
+        if sha256_file(path) != digest:
+            raise ValueError(
+                f"{path}: its SHA-256 does not match {index_path}'s: altered or damaged"
+            )
+        return json.loads(path.read_text())
     return None
 
 

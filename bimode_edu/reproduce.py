@@ -43,13 +43,22 @@ from .evaluation import (
     interference,
     response_of,
 )
-from .files import atomic_write, file_lock, provenance, save_figure, write_json
+from .files import atomic_write, file_lock, provenance, save_figure, sha256_file, write_json
 from .model import PRESETS, PolicyConfig
-from .policy import finished, install_published, load_checkpoint, publish
+from .policy import (
+    TrainedPolicy,
+    find_published_evaluation,
+    finished,
+    install_published,
+    load_checkpoint,
+    publish,
+)
 from .pool import THREADS, Job, default_workers, run_jobs
 from .results import DISPLAY_NAMES, markdown, table, unseen_markdown
+from .rollout import run_rollouts
 from .settings import bar_disable
 from .train import ensure_policy, policy_dir, published_key, resolve_device
+from .viz import episode_scene
 
 #: Rollouts per condition and time limit of each preset's evaluation. The quick preset's policy
 #: trains for seconds and does not wipe; its short limit keeps CI fast while running every stage.
@@ -85,6 +94,8 @@ class Experiment:
     device: str = "cpu"
     jobs: int | None = None  # worker processes; None: one per core
     retrain: bool = False  # train every run rather than use the published policies
+    # read the evaluations published with the published policies rather than roll them out
+    published_evaluations: bool = False
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -170,10 +181,6 @@ class _Stages:
 
 def _showcase(checkpoint: Path, dataset: Path, settings: EvaluationSettings, progress: bool):
     """Bi-MoDe rollouts at :data:`SHOWCASE` (cached): Joint2/3 traces and meshcat HTMLs."""
-    from .policy import TrainedPolicy
-    from .rollout import run_rollouts
-    from .viz import episode_scene
-
     kind = json.dumps([SHOWCASE_FORMAT, SHOWCASE_FPS, SHOWCASE])
     key = evaluation_key(checkpoint, dataset, settings, kind)
     folder = cache_dir("evaluations") / f"{key}-showcase"
@@ -242,15 +249,19 @@ def _train_job(
     return str(path)
 
 
-def _evaluate_job(checkpoint: str, dataset: str, settings: EvaluationSettings, report=None):
-    """Worker: the paper's evaluation of one checkpoint (cached)."""
-    return ensure_evaluation(checkpoint, dataset, settings)
+def _evaluate_job(
+    checkpoint: str, dataset: str, settings: EvaluationSettings, published: bool, report=None
+):
+    """Worker: the paper's evaluation of one checkpoint (cached, or published)."""
+    return ensure_evaluation(checkpoint, dataset, settings, published=published)
 
 
-def _unseen_job(checkpoint: str, dataset: str, settings: EvaluationSettings, report=None):
-    """Worker: the unseen-level study of one checkpoint (cached), beside the line through its
-    evaluation's trained levels (read from the cache, computed here if it is not there yet)."""
-    return ensure_unseen(checkpoint, dataset, settings=settings)
+def _unseen_job(
+    checkpoint: str, dataset: str, settings: EvaluationSettings, published: bool, report=None
+):
+    """Worker: the unseen-level study of one checkpoint (cached, or published), beside the line
+    through its evaluation's trained levels (read from the cache, computed here if not there)."""
+    return ensure_unseen(checkpoint, dataset, settings=settings, published=published)
 
 
 def _showcase_job(checkpoint: str, dataset: str, settings: EvaluationSettings, report=None):
@@ -292,13 +303,16 @@ def reproduce(
     device: str = "cpu",
     jobs: int | None = None,
     retrain: bool = False,
+    published_evaluations: bool = False,
 ) -> dict:
-    """Run (or resume) the whole experiment and write ``out/<preset>/``, its policies published
-    in ``out/<preset>/policies/``; returns the record written as ``table.json`` with the paths of
-    every artefact under ``"files"``. The published policies of a matching configuration, seed
-    and dataset stand in for trainings unless ``retrain``. Two runs of one preset at once take
+    """Run (or resume) the whole experiment and write ``out/<preset>/``, its policies and their
+    evaluations published in ``out/<preset>/policies/``; returns the record written as
+    ``table.json`` with the paths of every artefact under ``"files"``. The published policies of
+    a matching configuration, seed and dataset stand in for trainings unless ``retrain``; their
+    rollouts are measured again unless ``published_evaluations`` (then the evaluations published
+    with them are read: the committed run's table in seconds). Two runs of one preset at once take
     turns (a lock in the cache); the second reuses the first's work."""
-    plan = Experiment(preset, seeds, device, jobs, retrain)
+    plan = Experiment(preset, seeds, device, jobs, retrain, published_evaluations)
     with file_lock(cache_dir("locks") / f"reproduce-{preset}.lock"):
         return _run(plan, Path(out), progress, command)
 
@@ -317,7 +331,15 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
     record, files = _report(plan, demos, evaluations, unseen, show, show_dir, out / plan.preset)
     # The run's policies, published beside its results (weights only; policy.publish).
     policies = out / plan.preset / "policies"
-    index = publish({p.parent.name: p for p in checkpoints.values()}, policies)
+    index = publish(
+        {p.parent.name: p for p in checkpoints.values()},
+        policies,
+        [
+            evaluation_path(p, dataset, plan.settings, kind)
+            for p in checkpoints.values()
+            for kind in ("grid", "unseen")
+        ],
+    )
     files["policies/index.json"] = policies / "index.json"
     stages.finish("report", bar)
     prov = {
@@ -329,6 +351,8 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
         "workers": plan.workers,
         "torch_threads_per_job": THREADS,
         "evaluation": asdict(plan.settings),
+        # True: the evaluations were the published ones, read rather than measured in this run
+        "published_evaluations": plan.published_evaluations,
         "dataset_key": demos.manifest["dataset_key"],
         "checkpoints": {
             f"{n}-s{s}": {
@@ -456,31 +480,37 @@ def _evaluate_stage(
     (the trained levels' line) from the cache, after them in the same order; the short showcase
     last.
     """
-    settings = plan.settings
+    settings, published = plan.settings, plan.published_evaluations
     order = sorted(plan.runs, key=lambda run: run[0] != "bimode")  # Bi-MoDe's first, stable
     grid = [
-        Job(_run_key(name, s), _evaluate_job, (str(checkpoints[(name, s)]), str(dataset), settings))
+        Job(
+            _run_key(name, s),
+            _evaluate_job,
+            (str(checkpoints[(name, s)]), str(dataset), settings, published),
+        )
         for name, s in order
     ]
     unseen_jobs = [
         Job(
             f"unseen {_run_key(name, s)}",
             _unseen_job,
-            (str(checkpoints[(name, s)]), str(dataset), settings),
+            (str(checkpoints[(name, s)]), str(dataset), settings, published),
         )
         for name, s in order
     ]
     bimode = str(checkpoints[("bimode", 0)])
     showcase = Job("showcase", _showcase_job, (bimode, str(dataset), settings))
     jobs = [*grid, *unseen_jobs, showcase]
-    cached = {
-        j.key for j in grid if evaluation_path(j.args[0], dataset, settings, "grid").is_file()
-    }
-    cached |= {
-        j.key
-        for j in unseen_jobs
-        if evaluation_path(j.args[0], dataset, settings, "unseen").is_file()
-    }
+
+    def stored(job: Job, kind: str) -> bool:
+        """Whether the job's result is in the cache, or (``published``) published."""
+        path = evaluation_path(job.args[0], dataset, settings, kind)
+        return path.is_file() or (
+            published and find_published_evaluation(path.name, plan.preset) is not None
+        )
+
+    cached = {j.key for j in grid if stored(j, "grid")}
+    cached |= {j.key for j in unseen_jobs if stored(j, "unseen")}
     bar = stages.start("evaluate", len(grid), progress, total=len(jobs), desc="evaluate + unseen")
     results = run_jobs(jobs, plan.workers, bar)
     evaluations: dict[str, list[dict]] = {name: [] for name in DISPLAY_NAMES}
@@ -587,8 +617,6 @@ def _report(
 
 
 def _sha(path: Path) -> str:
-    from .files import sha256_file
-
     return sha256_file(path)
 
 

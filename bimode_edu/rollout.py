@@ -479,7 +479,9 @@ def rollout_grid(
 
 def summarise_rollouts(rollouts: Sequence[Rollout]) -> dict:
     """TSR and per-level features (mean, std, n), grouped as the demonstrations are."""
-    rows = [{"y_temp": r.y_temp, "y_phys": r.y_phys, **r.features} for r in rollouts]
+    rows = [
+        {"y_temp": r.y_temp, "y_phys": r.y_phys, "seed": r.seed, **r.features} for r in rollouts
+    ]
     return {
         "tsr": float(np.mean([r.success for r in rollouts])),
         "n": len(rollouts),

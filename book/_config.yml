@@ -15,8 +15,9 @@ execute:
   allow_errors: false
   run_in_temp: false
   # Full mode loads the published policies; where none match (another dataset or configuration),
-  # notebook 07 trains all twelve (about an hour), hence the long limit.
-  timeout: 10800
+  # notebook 07 would train all twelve (about an hour): run `bimode-edu reproduce` first, then
+  # build (a cell that runs past 30 min fails the build rather than hang it).
+  timeout: 1800
 
 html:
   use_repository_button: false

@@ -138,3 +138,46 @@ def test_every_committed_policy_loads_matches_its_hash_and_its_teacher_forced_ch
             assert again["by_speed"][level]["ratio_0.5s"] == pytest.approx(
                 g["ratio_0.5s"], abs=1e-3
             ), (name, level)
+
+
+def test_a_published_evaluation_stands_in_for_its_policy_only(published, tmp_path, monkeypatch):
+    """An evaluation published beside a policy is found for that policy (trained or installed:
+    the key is the policy's digest), these settings and this dataset only; it is read without a
+    rollout and not copied into the cache (which keeps what this machine measured), is not read
+    when ``published=False``, and is refused naming the file once altered."""
+    from bimode_edu import evaluation
+    from bimode_edu.policy import EVALUATIONS_DIR, policy_digest
+
+    folder, path = published
+    monkeypatch.setenv("BIMODE_EDU_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(policy_module, "published_dirs", lambda preset: [folder.parent])
+    installed = install_published(folder.name, "quick")
+    assert policy_digest(installed) == policy_digest(path) == policy_digest(folder)
+    dataset, settings = tmp_path / "datasets" / "0123456789abcdef", evaluation.EvaluationSettings()
+    name = evaluation.evaluation_path(path, dataset, settings, "grid").name
+    source = tmp_path / "measured" / name
+    source.parent.mkdir()
+    source.write_text(json.dumps({"measured": "here", "rows": []}))
+    publish({folder.name: path}, folder.parent, [source])
+
+    def no_rollouts(*args, **kwargs):
+        raise AssertionError("rolled out although a published evaluation matches")
+
+    monkeypatch.setattr(evaluation, "evaluate_policy", no_rollouts)
+    assert evaluation.ensure_evaluation(installed, dataset, settings) == {
+        "measured": "here",
+        "rows": [],
+    }
+    assert not evaluation.evaluation_path(installed, dataset, settings, "grid").exists()
+    with pytest.raises(AssertionError, match="rolled out"):  # measure it, as reproduce does
+        evaluation.ensure_evaluation(installed, dataset, settings, published=False)
+    other = evaluation.EvaluationSettings(seeds=2)  # other settings: nothing published for them
+    with pytest.raises(AssertionError, match="rolled out"):
+        evaluation.ensure_evaluation(installed, dataset, other)
+    shipped = folder.parent / EVALUATIONS_DIR / source.name
+    shipped.write_text(shipped.read_text().replace("here", "elsewhere"))
+    with pytest.raises(ValueError, match=f"{shipped}: its SHA-256 does not match") as err:
+        evaluation.ensure_evaluation(installed, dataset, settings)
+    assert "\n" not in str(err.value)
+    publish({folder.name: path}, folder.parent)  # a republish without it removes it
+    assert not shipped.exists()

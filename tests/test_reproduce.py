@@ -155,6 +155,12 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
     assert index == prov["published_policies"]
     assert sorted(index) == sorted(c["cache"] for c in prov["checkpoints"].values())
     assert all((folder / "policies" / n / "model.safetensors").is_file() for n in index)
+    evaluations = json.loads((folder / "policies" / "index.json").read_text())["evaluations"]
+    assert len(evaluations) == 2 * len(index)  # each policy's evaluation and unseen study
+    assert (
+        sorted(n.rsplit("-", 1)[1] for n in evaluations) == ["grid.json"] * 4 + ["unseen.json"] * 4
+    )
+    assert prov["published_evaluations"] is False  # measured in this run
     assert (
         "<canvas" in (folder / "rollout_force_1.html").read_text()
         or "meshcat" in (folder / "rollout_force_1.html").read_text()

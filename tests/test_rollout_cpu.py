@@ -42,6 +42,35 @@ def grid():
     return summarise_rollouts(rollout_grid(policy, seeds=range(5), fps=0))
 
 
+@pytest.mark.skipif(
+    CHECKPOINT != _published_bimode(), reason="a checkpoint of its own has no published evaluation"
+)
+def test_the_published_evaluation_is_what_these_rollouts_measure(grid):
+    """The evaluation published beside the policy (which the notebooks and ``reproduce`` read
+    instead of rolling out again) holds these very rollouts: the same 45 trials, the same stroke
+    counts, features within float noise. A change to the simulation or the rollout that moves
+    them fails here until ``reproduce`` publishes a new run."""
+    from bimode_edu.collect import ensure_dataset
+    from bimode_edu.evaluation import evaluation_path
+    from bimode_edu.policy import find_published_evaluation
+    from bimode_edu.reproduce import EVALUATION
+
+    path = evaluation_path(CHECKPOINT, ensure_dataset(5, progress=False), EVALUATION["cpu"], "grid")
+    published = find_published_evaluation(path.name, "cpu")
+    assert published is not None, f"no published evaluation {path.name}"
+    rows = {(r["y_temp"], r["y_phys"], r["seed"]): r for r in published["rows"]}
+    assert len(rows) == len(grid["rows"]) == 45
+    for ours in grid["rows"]:
+        trial = (ours["y_temp"], ours["y_phys"], ours["seed"])
+        theirs = rows[trial]
+        assert ours["strokes"] == theirs["strokes"], trial
+        for feature, tol in (("temporal", 0.02), ("physical", 0.005)):  # s, Nm
+            if theirs[feature] is None or ours[feature] != ours[feature]:  # no three strokes
+                assert theirs[feature] is None or theirs[feature] != theirs[feature], trial
+                continue
+            assert abs(ours[feature] - theirs[feature]) <= tol, (trial, feature, ours, theirs)
+
+
 def test_the_cpu_policy_completes_three_strokes_in_nine_of_ten_rollouts(grid):
     assert grid["n"] == 45
     assert grid["tsr"] >= 0.9, grid["tsr"]
