@@ -474,9 +474,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     print(
         "wall time by stage: "
         + ", ".join(
-            f"{k} {v['wall_s']:.0f} s ({v['from_cache']}/{v['items']} cached)"
+            f"{k} {v['wall_s']:.0f} s ({v['from_cache']}/{v['items']} reused)"
             if "ran_beside" not in v
-            else f"{k} beside {v['ran_beside']} ({v['from_cache']}/{v['items']} cached)"
+            else f"{k} beside {v['ran_beside']} ({v['from_cache']}/{v['items']} reused)"
             for k, v in stages.items()
         )
     )
@@ -489,6 +489,11 @@ def _reproduce(args: argparse.Namespace) -> int:
         print(
             f"{published} of {len(record['provenance']['checkpoints'])} policies were the "
             "published ones (not trained here); --retrain trains them"
+        )
+    if args.published_evaluations:
+        print(
+            "the evaluations of published policies are the published ones (read, not rolled out "
+            "here); without --published-evaluations they are measured"
         )
     return 0
 

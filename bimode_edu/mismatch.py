@@ -25,9 +25,11 @@ def _l1(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor) -> float:
 
 @torch.no_grad()
 def zu_mismatch(
-    checkpoint: str | os.PathLike, dataset: str | os.PathLike, samples: int = 2048, seed: int = 0
+    checkpoint: str | os.PathLike, dataset: str | os.PathLike, samples: int = 512, seed: int = 0
 ) -> dict:
-    """Decode ``samples`` training samples (B, k, 15) with z_u as in training and at inference.
+    """Decode ``samples`` training samples (B, k, 15) with z_u as in training and at inference
+    (512 by default: each figure is then a mean over 512 x k x 15 values, about 2 s per
+    checkpoint on one core where 2048 took 10).
 
     Returns, in normalised action units (std of each dimension): ``l1_training`` (z sampled
     from the posterior, as the loss sees it), ``l1_zu_zero`` (z_c the posterior mean, z_u = 0),

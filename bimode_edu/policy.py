@@ -22,7 +22,7 @@ import io
 import json
 import os
 import shutil
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 
 import mujoco
@@ -179,11 +179,11 @@ def _save(path: Path, state: dict) -> None:
 def publish(
     checkpoints: Mapping[str, str | os.PathLike],
     out: str | os.PathLike,
-    evaluations: Sequence[str | os.PathLike] = (),
+    evaluations: Mapping[str, Mapping] | None = None,
 ) -> dict:
     """Write each finished checkpoint (its cache folder's name -> path) as a published policy in
-    ``out/NAME/``, copy ``evaluations`` (the evaluation cache's ``KEY-KIND.json`` files of these
-    policies) into ``out/evaluations/``, then write ``out/index.json`` with every file's
+    ``out/NAME/``, each of ``evaluations`` (the evaluation cache's file name ``KEY-KIND.json`` ->
+    its record) as ``out/evaluations/KEY-KIND.json``, then ``out/index.json`` with every file's
     SHA-256; published policies and evaluations in ``out`` that are not among them are removed.
     Returns the index."""
     out = Path(out)
@@ -216,10 +216,9 @@ def publish(
             "sha256": {f: sha256_file(folder / f) for f in (WEIGHTS_FILE, CONFIG_FILE)},
         }
     published_evaluations = {}
-    for source in map(Path, evaluations):
-        target = out / EVALUATIONS_DIR / source.name
-        atomic_write(target, source.read_bytes())
-        published_evaluations[source.name] = sha256_file(target)
+    for file, record in (evaluations or {}).items():
+        target = write_json(out / EVALUATIONS_DIR / file, record)  # as the cache writes it
+        published_evaluations[file] = sha256_file(target)
     index = {
         "format": PUBLISHED_FORMAT,
         "policies": dict(sorted(policies.items())),

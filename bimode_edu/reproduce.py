@@ -324,22 +324,14 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
     started = time.perf_counter()
     dataset, demos = _dataset_stage(plan, stages, progress)
     checkpoints = _train_stage(plan, dataset, stages, progress)
-    evaluations, unseen, show, show_dir = _evaluate_stage(
+    evaluations, unseen, show, show_dir, published = _evaluate_stage(
         plan, dataset, checkpoints, stages, progress
     )
     bar = stages.start("report", 1, progress)
     record, files = _report(plan, demos, evaluations, unseen, show, show_dir, out / plan.preset)
     # The run's policies, published beside its results (weights only; policy.publish).
     policies = out / plan.preset / "policies"
-    index = publish(
-        {p.parent.name: p for p in checkpoints.values()},
-        policies,
-        [
-            evaluation_path(p, dataset, plan.settings, kind)
-            for p in checkpoints.values()
-            for kind in ("grid", "unseen")
-        ],
-    )
+    index = publish({p.parent.name: p for p in checkpoints.values()}, policies, published)
     files["policies/index.json"] = policies / "index.json"
     stages.finish("report", bar)
     prov = {
@@ -469,11 +461,11 @@ def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: boo
 
 def _evaluate_stage(
     plan: Experiment, dataset: Path, checkpoints: dict, stages: _Stages, progress: bool
-) -> tuple[dict[str, list[dict]], dict[str, list[dict]], dict, Path]:
+) -> tuple[dict[str, list[dict]], dict[str, list[dict]], dict, Path, dict[str, dict]]:
     """Every checkpoint's evaluation and unseen-level study (together its directive response)
-    and the showcase rollouts (each computed or cached), independent of each other, in one pool:
-    (evaluations and unseen studies per configuration, one per training seed; showcase result;
-    its folder).
+    and the showcase rollouts (each computed, cached or published), independent of each other,
+    in one pool: (evaluations and unseen studies per configuration, one per training seed;
+    showcase result; its folder; every evaluation and study by its cache file's name).
 
     One pool rather than one per stage, so that no core waits at a stage's end. The evaluations
     are queued first and the unseen studies, each of which reads its checkpoint's evaluation
@@ -520,6 +512,13 @@ def _evaluate_stage(
         evaluations[name].append(result)
         unseen[name].append(results[f"unseen {_run_key(name, s)}"])
         stages.item("evaluate", result["wall_s"], _run_key(name, s) in cached)
+    by_file = {}  # each evaluation and unseen study under its cache file's name, to publish
+    for name, s in plan.runs:
+        path = str(checkpoints[(name, s)])
+        by_file[evaluation_path(path, dataset, settings, "grid").name] = results[_run_key(name, s)]
+        by_file[evaluation_path(path, dataset, settings, "unseen").name] = results[
+            f"unseen {_run_key(name, s)}"
+        ]
     show, show_dir, show_cached = results["showcase"]
     stages.finish("evaluate", bar)
     stages.beside(
@@ -529,7 +528,7 @@ def _evaluate_stage(
         sum(j.key in cached for j in unseen_jobs),
     )
     stages.beside("showcase", "evaluate", [show["wall_s"]], int(show_cached))
-    return evaluations, unseen, show, Path(show_dir)
+    return evaluations, unseen, show, Path(show_dir), by_file
 
 
 #: What ``metrics.json`` keeps of each evaluation.

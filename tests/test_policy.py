@@ -155,10 +155,7 @@ def test_a_published_evaluation_stands_in_for_its_policy_only(published, tmp_pat
     assert policy_digest(installed) == policy_digest(path) == policy_digest(folder)
     dataset, settings = tmp_path / "datasets" / "0123456789abcdef", evaluation.EvaluationSettings()
     name = evaluation.evaluation_path(path, dataset, settings, "grid").name
-    source = tmp_path / "measured" / name
-    source.parent.mkdir()
-    source.write_text(json.dumps({"measured": "here", "rows": []}))
-    publish({folder.name: path}, folder.parent, [source])
+    publish({folder.name: path}, folder.parent, {name: {"measured": "here", "rows": []}})
 
     def no_rollouts(*args, **kwargs):
         raise AssertionError("rolled out although a published evaluation matches")
@@ -174,7 +171,7 @@ def test_a_published_evaluation_stands_in_for_its_policy_only(published, tmp_pat
     other = evaluation.EvaluationSettings(seeds=2)  # other settings: nothing published for them
     with pytest.raises(AssertionError, match="rolled out"):
         evaluation.ensure_evaluation(installed, dataset, other)
-    shipped = folder.parent / EVALUATIONS_DIR / source.name
+    shipped = folder.parent / EVALUATIONS_DIR / name
     shipped.write_text(shipped.read_text().replace("here", "elsewhere"))
     with pytest.raises(ValueError, match=f"{shipped}: its SHA-256 does not match") as err:
         evaluation.ensure_evaluation(installed, dataset, settings)
