@@ -21,13 +21,17 @@ from __future__ import annotations
 
 import os
 import platform
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from . import __version__
+from .collect import ensure_dataset
+from .dataset import export_lerobot, load_dataset
 from .episode import run_episode
 from .sim import BilateralSim
 from .teleop import FREE_PITCH, FREE_TIP, free_motion, pose_for_tip
@@ -45,11 +49,15 @@ def _median_rate(work: Callable[[], float], repeats: int) -> float:
 
 
 def run_benchmarks(
-    steps: int = 4000, repeats: int = 5, n_batched: int = 45, with_rollouts: bool = True
+    steps: int = 4000,
+    repeats: int = 5,
+    n_batched: int = 45,
+    with_rollouts: bool = True,
+    with_export: bool = True,
 ) -> dict[str, object]:
     """Every measurement, in one dict; ``steps`` ticks per timed run (1 ms each).
     ``with_rollouts`` needs the cpu-preset Bi-MoDe policy: loaded from the cache, or trained
-    first (minutes)."""
+    first (minutes); ``with_export`` the 45 demonstrations (cached, or collected first)."""
     if steps < 10 or repeats < 1 or n_batched < 1:
         raise ValueError(
             f"steps={steps}, repeats={repeats}, n_batched={n_batched}: "
@@ -66,10 +74,12 @@ def run_benchmarks(
 
         cpu_policy = TrainedPolicy(ensure_policy(PolicyConfig.named("bimode", "cpu")))
         rollouts = {**rollout_timings(cpu_policy), **evaluation_timing(cpu_policy)}
+    export = export_timings() if with_export else {}
     return {
         **sim,
         **policy,
         **rollouts,
+        **export,
         "steps_per_run": steps,
         "repeats": repeats,
         "mujoco": mujoco.__version__,
@@ -264,3 +274,22 @@ def evaluation_timing(policy) -> dict[str, float]:
     with torch_threads():
         evaluate_policy(policy.path, dataset)
     return {"evaluate_one_wall_s": time.perf_counter() - start}
+
+
+def export_timings() -> dict[str, float]:
+    """Seconds to export the 45 demonstrations as a LeRobotDataset v3.0 (at the policy's 100 Hz,
+    through the training filters, and the 1 kHz recording) and to read the 100 Hz one back,
+    with its size (MB). The dataset is loaded once, before the clocks start."""
+    demos = load_dataset(ensure_dataset(5, progress=False))
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for rate in (100, 1000):
+            start = time.perf_counter()
+            folder = export_lerobot(Path(tmp) / f"wipe-{rate}", demos, rate)
+            out[f"lerobot_export_{rate}hz_s"] = time.perf_counter() - start
+            size = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+            out[f"lerobot_export_{rate}hz_mb"] = size / 1e6
+        start = time.perf_counter()
+        load_dataset(Path(tmp) / "wipe-100")
+        out["lerobot_import_100hz_s"] = time.perf_counter() - start
+    return out

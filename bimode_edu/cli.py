@@ -142,6 +142,37 @@ def _collect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export_lerobot(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm
+
+    from .collect import ensure_dataset
+    from .dataset import export_lerobot, load_dataset
+    from .settings import bar_disable
+
+    out = Path(args.out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):  # before any work
+        raise ValueError(
+            f"--out {out}: exists and is not an empty folder; a dataset is written into a new "
+            "or empty folder"
+        )
+    progress = not args.no_progress
+    demos = load_dataset(args.dataset or ensure_dataset(5, progress=progress))
+    start = time.perf_counter()
+    bar = tqdm(total=len(demos), desc="export", unit="episode", disable=bar_disable(progress))
+    try:
+        export_lerobot(out, demos, args.rate, progress=lambda i: bar.update(i - bar.n))
+    finally:
+        bar.close()
+    info = json.loads((out / "meta" / "info.json").read_text())
+    size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
+    print(
+        f"{info['total_episodes']} episodes, {info['total_frames']} frames at {info['fps']} Hz, "
+        f"{size / 1e6:.1f} MB: a LeRobotDataset v3.0 in {out}/ "
+        f"({time.perf_counter() - start:.1f} s)"
+    )
+    return 0
+
+
 def _train(args: argparse.Namespace) -> int:
     from .collect import ensure_dataset
     from .files import check_output_dir
@@ -502,7 +533,10 @@ def _bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
     result = run_benchmarks(
-        steps=args.steps, repeats=args.repeats, with_rollouts=not args.no_rollouts
+        steps=args.steps,
+        repeats=args.repeats,
+        with_rollouts=not args.no_rollouts,
+        with_export=not args.no_export,
     )
     if args.json:
         print(json.dumps(result))
@@ -679,6 +713,7 @@ def _commands() -> list[tuple]:
         ("teleop", _teleop, _teleop_options, ("progress",)),
         ("wipe", _wipe, _wipe_options, ("directive", "progress")),
         ("collect", _collect, _collect_options, ("progress",)),
+        ("export-lerobot", _export_lerobot, _export_lerobot_options, ("progress",)),
         ("train", _train, _train_options, ("policy", "progress")),
         ("rollout", _rollout, _rollout_options, ("directive", "closed_loop", "progress")),
         ("evaluate", _evaluate, _evaluate_options, ("closed_loop", "progress")),
@@ -714,6 +749,24 @@ def _collect_options(c: argparse.ArgumentParser) -> None:
     c.add_argument("--seed", type=_count(0), default=0, help="collection seed (default 0)")
     c.add_argument("--jobs", type=_count(1), default=None, help="worker processes (default: cores)")
     c.add_argument("--quick", action="store_true", help="one trial per condition")
+
+
+def _export_lerobot_options(c: argparse.ArgumentParser) -> None:
+    """the demonstrations as a LeRobotDataset v3.0 folder (Parquet; LeRobot's tools read it)"""
+    c.add_argument("--out", required=True, help="a new or empty folder for the dataset")
+    c.add_argument(
+        "--dataset",
+        default=None,
+        help="dataset folder (default: the cached 45 demonstrations, collected if missing)",
+    )
+    c.add_argument(
+        "--rate",
+        type=int,
+        choices=(100, 1000),
+        default=100,
+        help="frames per second: 100 (default), each frame as the policy sees it (the training "
+        "filters), or 1000, the recording as stored",
+    )
 
 
 def _train_options(c: argparse.ArgumentParser) -> None:
@@ -834,6 +887,12 @@ def _bench_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="skip the closed-loop measurements (they need the cpu-preset policy, "
         "trained first if it is not cached)",
+    )
+    c.add_argument(
+        "--no-export",
+        action="store_true",
+        help="skip the LeRobot export timings (they need the 45 demonstrations, collected first "
+        "if they are not cached)",
     )
 
 

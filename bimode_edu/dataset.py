@@ -30,12 +30,46 @@ import torch
 
 from .artefacts import DATASET_FORMAT
 from .files import sha256_file
+from .lerobot import (
+    RATES,
+    LeRobotFormatError,
+    Recording,
+    is_lerobot,
+    read_lerobot,
+    task_text,
+    write_lerobot,
+)
+from .resample import (
+    FIR_CUTOFF_HZ,
+    FIR_TAPS,
+    POLICY_RATE_HZ,
+    at_policy_rate,
+    downsample,
+    lowpass_taps,
+    period_mean,
+    ticks_per_step,
+)
 from .storage import EpisodeData, EpisodeFileError, read_episode
 
-#: The policy's rate and the resampling filter.
-POLICY_RATE_HZ = 100
-FIR_TAPS = 121
-FIR_CUTOFF_HZ = 35.0
+#: The resampling (:mod:`~bimode_edu.resample`) is re-exported here, where readers look for it.
+__all__ = [
+    "FIR_CUTOFF_HZ",
+    "FIR_TAPS",
+    "POLICY_RATE_HZ",
+    "STD_FLOOR",
+    "ChunkDataset",
+    "DatasetError",
+    "Demonstrations",
+    "Normalizer",
+    "at_policy_rate",
+    "downsample",
+    "export_lerobot",
+    "load_dataset",
+    "lowpass_taps",
+    "period_mean",
+    "ticks_per_step",
+]
+
 #: Floor of the normalisation std: a nearly constant dimension (the gripper) is not blown up.
 STD_FLOOR = 1e-2
 
@@ -83,8 +117,16 @@ class Demonstrations:
 
 
 def load_dataset(root: str | os.PathLike) -> Demonstrations:
-    """Load every episode of the dataset in ``root`` after checking it against its manifest."""
+    """Load every episode of the dataset in ``root`` after checking it against its manifest; a
+    LeRobotDataset v3.0 folder (``meta/info.json``) with bimode-edu's features is read by
+    :func:`~bimode_edu.lerobot.read_lerobot`."""
     root = Path(root)
+    if is_lerobot(root):
+        try:
+            manifest, episodes = read_lerobot(root)
+        except LeRobotFormatError as err:
+            raise DatasetError(str(err)) from err
+        return Demonstrations(root, manifest, episodes)
     manifest_path = root / "manifest.json"
     if not manifest_path.is_file():
         hint = (
@@ -132,71 +174,42 @@ def load_dataset(root: str | os.PathLike) -> Demonstrations:
     return Demonstrations(root, manifest, episodes)
 
 
-def lowpass_taps(
-    rate_hz: float = 1000.0, cutoff_hz: float = FIR_CUTOFF_HZ, taps: int = FIR_TAPS
-) -> np.ndarray:
-    """Hamming-windowed sinc low-pass (unit DC gain), ``taps`` odd so that it is zero-phase."""
-    if taps % 2 == 0 or not 0 < cutoff_hz < rate_hz / 2:
+def export_lerobot(
+    out: str | os.PathLike,
+    dataset: str | os.PathLike | Demonstrations,
+    rate: int = POLICY_RATE_HZ,
+    progress=None,
+) -> Path:
+    """The demonstrations of ``dataset`` (a folder, or loaded) as a LeRobotDataset v3.0 folder
+    ``out``
+    (:func:`~bimode_edu.lerobot.write_lerobot`). At ``rate`` 100 (Hz) each frame is what the
+    policy sees, through the same filters as training (:func:`at_policy_rate`), so a LeRobot
+    policy trained on it learns from what Bi-MoDe learns from; at 1000 the 1 kHz recording as
+    stored. ``progress(n)``: called after each episode."""
+    if rate not in RATES:
+        raise ValueError(f"rate = {rate!r}: expected one of {list(RATES)} (Hz)")
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):  # before loading anything
         raise ValueError(
-            f"taps = {taps}, cutoff = {cutoff_hz} Hz: expected odd taps and "
-            f"0 < cutoff < {rate_hz / 2} Hz"
+            f"--out {out}: exists and is not an empty folder; a dataset is written into a new "
+            "or empty folder"
         )
-    n = np.arange(taps) - (taps - 1) / 2
-    h = np.sinc(2 * cutoff_hz / rate_hz * n) * np.hamming(taps)
-    return h / h.sum()
+    demos = dataset if isinstance(dataset, Demonstrations) else load_dataset(dataset)
 
+    def recordings():
+        for ep in demos.episodes:
+            if ep.rate_hz == rate:
+                follower, leader = ep.follower, ep.leader
+            elif rate == POLICY_RATE_HZ:
+                _, follower, leader = at_policy_rate(ep)
+            else:
+                raise ValueError(
+                    f"rate = {rate} Hz: {demos.root} holds {ep.rate_hz:g} Hz episodes; "
+                    "a recording is not resampled upwards"
+                )
+            yield Recording(follower, leader, ep.labels, task_text(*ep.labels))
 
-def downsample(x: np.ndarray, factor: int = 10, rate_hz: float = 1000.0) -> np.ndarray:
-    """Anti-aliased decimation along axis 0: zero-phase FIR low-pass, then every ``factor``-th
-    sample starting with the first. (T, ...) -> (ceil(T / factor), ...)."""
-    x = np.asarray(x, dtype=float)
-    h = lowpass_taps(rate_hz, min(FIR_CUTOFF_HZ, 0.7 * rate_hz / (2 * factor)))
-    half = len(h) // 2
-    flat = x.reshape(len(x), -1)
-    padded = np.pad(flat, ((half, half), (0, 0)), mode="edge")  # hold the ends: no fake transient
-    out = np.empty((len(range(0, len(x), factor)), flat.shape[1]))
-    for j in range(flat.shape[1]):
-        out[:, j] = np.convolve(padded[:, j], h, mode="valid")[::factor]
-    return out.reshape(len(out), *x.shape[1:])
-
-
-def period_mean(x: np.ndarray, factor: int = 10) -> np.ndarray:
-    """Causal decimation along axis 0: sample n is the mean of ticks factor n - factor + 1 ..
-    factor n (the last control period; before the first tick the first sample is held).
-    (T, ...) -> (ceil(T / factor), ...). A rollout averages its last ``factor`` ticks the same way.
-    """
-    x = np.asarray(x, dtype=float)
-    if factor < 1:
-        raise ValueError(f"factor = {factor}: expected a positive integer")
-    padded = np.concatenate([np.repeat(x[:1], factor - 1, axis=0), x])
-    total = np.concatenate([np.zeros((1, *x.shape[1:])), np.cumsum(padded, axis=0)])
-    idx = np.arange(0, len(x), factor)
-    return (total[idx + factor] - total[idx]) / factor
-
-
-def ticks_per_step(dt: float) -> int:
-    """Control ticks per policy step for a control period of ``dt`` s: 10 at 1 kHz, the policy
-    running at :data:`POLICY_RATE_HZ`."""
-    ratio = 1.0 / (POLICY_RATE_HZ * dt)
-    n = int(round(ratio))
-    if n < 1 or abs(ratio - n) > 1e-6:
-        raise ValueError(
-            f"dt = {dt!r} s: the policy's {POLICY_RATE_HZ} Hz needs a whole number "
-            "of control ticks per step"
-        )
-    return n
-
-
-def at_policy_rate(ep: EpisodeData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(time (T',), follower (T', 15), leader (T', 15)) of one episode at 100 Hz: the follower
-    as the policy's input (:func:`period_mean`), the leader as its target (:func:`downsample`)."""
-    rate = 1.0 / ep.dt
-    factor = ticks_per_step(ep.dt)
-    return (
-        ep.time[::factor],
-        period_mean(ep.follower, factor),
-        downsample(ep.leader, factor, rate),
-    )
+    return write_lerobot(out, recordings(), rate, progress=progress)
 
 
 @dataclass

@@ -197,6 +197,8 @@ def _phase_samples(demos: Demonstrations, idx: Sequence[int], k: int):
     axis_of = {kind: axis for axis, kinds in AXIS_PHASES.items() for kind in kinds}
     for i in idx:
         ep = demos.episodes[i]
+        if len(ep.stroke_times) < 2:  # no strokes found (an imported recording): no phases
+            continue
         _, follower, leader = at_policy_rate(ep)
         for kind, phases in stroke_phases(ep.stroke_times).items():
             for t, direction in phases:

@@ -28,7 +28,8 @@ BENCH_KEYS = {
 
 
 def test_bench_json(capsys):
-    assert main(["bench", "--json", "--steps", "40", "--repeats", "1", "--no-rollouts"]) == 0
+    argv = ["bench", "--json", "--steps", "40", "--repeats", "1", "--no-rollouts", "--no-export"]
+    assert main(argv) == 0
     result = json.loads(capsys.readouterr().out)
     assert BENCH_KEYS <= set(result)
     for key in BENCH_KEYS:
