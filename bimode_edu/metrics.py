@@ -156,15 +156,19 @@ def summarise_levels(rows: list[dict]) -> dict[str, dict[float, dict[str, float]
     for feature, label in (("temporal", "y_temp"), ("physical", "y_phys")):
         x = np.array([r[label] for r in rows], dtype=float)
         y = np.array([r[feature] for r in rows], dtype=float)
-        out[feature] = {
-            float(v): {
-                "mean": float(np.nanmean(y[x == v])),
-                "std": float(np.nanstd(y[x == v])),
-                "n": int(np.sum(x == v)),
-            }
-            for v in np.unique(x)
-        }
+        out[feature] = {float(v): _level_stats(y[x == v]) for v in np.unique(x)}
     return out
+
+
+def _level_stats(y: np.ndarray) -> dict[str, float]:
+    """Mean and std over the finite values of ``y`` (NaN where none is: no trial of the level
+    completed three strokes), and how many trials the level has."""
+    finite = y[np.isfinite(y)]
+    return {
+        "mean": float(finite.mean()) if len(finite) else float("nan"),
+        "std": float(finite.std()) if len(finite) else float("nan"),
+        "n": len(y),
+    }
 
 
 # --------------------------------------------------------------------------------------------

@@ -3,7 +3,7 @@ and the realised features against the commanded directive."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -68,13 +68,19 @@ def plot_rollout(rollout, demos: Sequence = (), title: str | None = None):
 def plot_adherence(rollouts: Sequence, demos: Sequence = ()):
     """Stroke duration against y_temp and physical feature against y_phys: rollouts (colour) and
     demonstrations (grey), mean and std per commanded level; rollouts that did not complete
-    three strokes have no feature and are counted in the title."""
+    three strokes have no feature and are counted in the title. ``rollouts``: Rollouts, or an
+    evaluation's rows (y_temp, y_phys, temporal, physical per rollout)."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     demo_rows = [
         {"y_temp": d.labels[0], "y_phys": d.labels[1], **state_features(d.time, d.follower)}
         for d in demos
     ]
-    roll_rows = [{"y_temp": r.labels[0], "y_phys": r.labels[1], **r.features} for r in rollouts]
+    roll_rows = [
+        r
+        if isinstance(r, Mapping)
+        else {"y_temp": r.labels[0], "y_phys": r.labels[1], **r.features}
+        for r in rollouts
+    ]
     for ax, key, label, unit in (
         (axes[0], "temporal", "y_temp", "s"),
         (axes[1], "physical", "y_phys", "Nm"),
@@ -107,7 +113,7 @@ def plot_adherence(rollouts: Sequence, demos: Sequence = ()):
         ax.set_xlabel(f"commanded {label}")
         ax.set_ylabel(f"{key} feature ({unit})")
         ax.legend(fontsize=8)
-    missing = sum(1 for r in rollouts if r.features["strokes"] < 3)
+    missing = sum(1 for r in roll_rows if r["strokes"] < 3)
     axes[0].set_title("stroke duration")
     axes[1].set_title("median Joint2/3 torque per stroke")
     fig.suptitle(f"{len(rollouts)} rollouts ({missing} without three strokes)", fontsize=10)
