@@ -54,16 +54,18 @@ def run_benchmarks(
     n_batched: int = 45,
     with_rollouts: bool = True,
     with_export: bool = True,
+    with_collect: bool = True,
 ) -> dict[str, object]:
     """Every measurement, in one dict; ``steps`` ticks per timed run (1 ms each).
     ``with_rollouts`` needs the cpu-preset Bi-MoDe policy: loaded from the cache, or trained
-    first (minutes); ``with_export`` the 45 demonstrations (cached, or collected first)."""
+    first (minutes); ``with_export`` the 45 demonstrations (cached, or collected first);
+    ``with_collect`` times one whole collection of the 45 (a minute or two)."""
     if steps < 10 or repeats < 1 or n_batched < 1:
         raise ValueError(
             f"steps={steps}, repeats={repeats}, n_batched={n_batched}: "
             "expected steps >= 10, repeats >= 1, n_batched >= 1"
         )
-    sim = _simulation_rates(steps, repeats, n_batched)
+    sim = _simulation_rates(steps, repeats, n_batched, with_collect)
     # The pool's measurement runs for steps / 200 s (20 s at the default 4000 steps).
     policy = {**_policy_timings(repeats), **_pool_throughput(max(2.0, steps / 200))}
     rollouts = {}
@@ -90,7 +92,9 @@ def run_benchmarks(
     }
 
 
-def _simulation_rates(steps: int, repeats: int, n_batched: int) -> dict[str, float]:
+def _simulation_rates(
+    steps: int, repeats: int, n_batched: int, with_collect: bool = True
+) -> dict[str, float]:
     """Physics alone, with the controller, batched, a teleoperation run, a wiping trial and the
     whole collection (see the module docstring)."""
     q0 = pose_for_tip(FREE_TIP, FREE_PITCH)
@@ -149,7 +153,7 @@ def _simulation_rates(steps: int, repeats: int, n_batched: int) -> dict[str, flo
         "batched_env_steps_per_s": _median_rate(batch, repeats),
         "batched_n_envs": n_batched,
         "episode_real_time_factor": _median_rate(episode, repeats),
-        "collect_45_wall_s": collect_all(),
+        **({"collect_45_wall_s": collect_all()} if with_collect else {}),
     }
 
 

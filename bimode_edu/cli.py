@@ -537,6 +537,7 @@ def _bench(args: argparse.Namespace) -> int:
         repeats=args.repeats,
         with_rollouts=not args.no_rollouts,
         with_export=not args.no_export,
+        with_collect=not args.no_collect,
     )
     if args.json:
         print(json.dumps(result))
@@ -887,6 +888,11 @@ def _bench_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="skip the closed-loop measurements (they need the cpu-preset policy, "
         "trained first if it is not cached)",
+    )
+    c.add_argument(
+        "--no-collect",
+        action="store_true",
+        help="skip timing one whole collection of the 45 demonstrations (a minute or two)",
     )
     c.add_argument(
         "--no-export",

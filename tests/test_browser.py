@@ -108,7 +108,9 @@ def _shot(target, name: str, full_page: bool = True) -> bytes:
     """Screenshot of a page (all of it, unless ``full_page`` is False) or of an element."""
     SHOTS.mkdir(parents=True, exist_ok=True)
     extra = {"full_page": full_page} if hasattr(target, "goto") else {}
-    return target.screenshot(path=str(SHOTS / f"{name}.png"), **extra)
+    # A long page with three WebGL animations takes a while to capture in software rendering on
+    # a busy machine (30 s, Playwright's default, ran out once): a generous limit, not a flake.
+    return target.screenshot(path=str(SHOTS / f"{name}.png"), timeout=120_000, **extra)
 
 
 def _pixel_spread(png: bytes) -> float:

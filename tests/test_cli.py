@@ -17,7 +17,6 @@ BENCH_KEYS = {
     "real_time_factor",
     "batched_env_steps_per_s",
     "episode_real_time_factor",
-    "collect_45_wall_s",
     "train_samples_per_s",
     "infer_ms_batch1",
     "infer_ms_batch45",
@@ -29,6 +28,7 @@ BENCH_KEYS = {
 
 def test_bench_json(capsys):
     argv = ["bench", "--json", "--steps", "40", "--repeats", "1", "--no-rollouts", "--no-export"]
+    argv.append("--no-collect")  # a minute or two of the 45 demonstrations, not this test's
     assert main(argv) == 0
     result = json.loads(capsys.readouterr().out)
     assert BENCH_KEYS <= set(result)

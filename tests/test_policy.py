@@ -118,8 +118,10 @@ def _committed() -> Path:
 @pytest.mark.skipif(not (_committed() / INDEX_FILE).is_file(), reason="no committed policies")
 def test_every_committed_policy_loads_matches_its_hash_and_its_teacher_forced_chunks():
     """The committed run's published policies: each file's SHA-256 is the one provenance.json
-    records, and each reproduces its own teacher-forced chunk ratios on its held-out
-    demonstrations (the cpu dataset, collected here if not cached: about 20 s)."""
+    records, and each reproduces its own teacher-forced chunk ratio on its held-out
+    demonstrations (the cpu dataset, collected here if not cached: about a minute). Per policy
+    the fast level's: its held-out episodes are a group of their own in the stored report, and
+    the shortest (a fifth of the samples of all three levels)."""
     from bimode_edu.collect import ensure_dataset
     from bimode_edu.dataset import load_dataset
     from bimode_edu.fidelity import chunk_fidelity
@@ -132,12 +134,13 @@ def test_every_committed_policy_loads_matches_its_hash_and_its_teacher_forced_ch
         assert entry["dataset_key"] == demos.manifest["dataset_key"], name
         p = TrainedPolicy(_committed() / name)  # checked against the index
         state = p.checkpoint
-        stored = state["teacher_forced"]["chunk_fidelity"]
-        again = chunk_fidelity(p, demos, state["teacher_forced"]["episodes"])
-        for level, g in stored["by_speed"].items():
-            assert again["by_speed"][level]["ratio_0.5s"] == pytest.approx(
-                g["ratio_0.5s"], abs=1e-3
-            ), (name, level)
+        stored = state["teacher_forced"]["chunk_fidelity"]["by_speed"]
+        fast = [i for i in state["teacher_forced"]["episodes"] if demos.episodes[i].y_temp == 1.0]
+        assert fast, name
+        again = chunk_fidelity(p, demos, fast)["by_speed"]
+        level = next(k for k in stored if float(k) == 1.0)
+        for key in ("ratio_0.1s", "ratio_0.5s"):
+            assert again[level][key] == pytest.approx(stored[level][key], abs=1e-3), (name, key)
 
 
 def test_a_published_evaluation_stands_in_for_its_policy_only(published, tmp_path, monkeypatch):
