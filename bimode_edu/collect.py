@@ -35,7 +35,7 @@ from .artefacts import DATASET_FORMAT, EPISODE_FORMAT, cache_dir
 from .directives import LEVELS, N_CONDITIONS, conditions
 from .files import check_output_dir, provenance, sha256_file, write_json
 from .pool import die_with_parent
-from .settings import bar_disable
+from .settings import about, announce, bar_disable
 
 #: Bytes an episode file takes per sample (gzip'd float64; 121-125 measured on the
 #: cached datasets), rounded up: the free-space check before a collection starts.
@@ -344,6 +344,10 @@ def write_reference(out: Path, entries: list[dict]) -> Path:
     )
 
 
+#: One demonstration's compute (s of one core, this project's two-core machine): for estimates.
+TRIAL_CPU_S = 4.0
+
+
 def ensure_dataset(
     demos_per_condition: int = 5,
     seed: int = 0,
@@ -357,5 +361,13 @@ def ensure_dataset(
     folder = cache_dir("datasets") / plan.key()
     manifest = folder / "manifest.json"
     if not manifest.is_file():
+        if progress:
+            n = len(plan.trials())
+            workers = jobs or os.cpu_count() or 1
+            announce(
+                f"The {n} demonstrations this needs are not in the cache yet: collecting them "
+                f"first into {folder}, {about(TRIAL_CPU_S * n / workers)} on {workers} "
+                "core(s); every later call reuses them (`bimode-edu collect` does it ahead)."
+            )
         collect(folder, demos_per_condition, seed, jobs=jobs, progress=progress, report=report)
     return folder

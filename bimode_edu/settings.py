@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 
 QUICK_ENV = "BIMODE_EDU_QUICK"
 
@@ -34,3 +35,18 @@ def bar_disable(progress: bool) -> bool | None:
         return None
     shell = get_ipython()
     return False if shell is not None and "IPKernelApp" in shell.config else None
+
+
+def announce(line: str) -> None:
+    """One line, before long work a command was not asked for by name (collecting the dataset,
+    training a policy): what, why, roughly how long, how to avoid it. On stderr, beside the bars."""
+    print(line, file=sys.stderr, flush=True)
+
+
+def about(seconds: float) -> str:
+    """A rough duration for :func:`announce`: "about 40 s", "about 12 min", "about 2.5 h"."""
+    if seconds < 90:
+        return f"about {max(seconds, 1):.0f} s"
+    if seconds < 5400:
+        return f"about {seconds / 60:.0f} min"
+    return f"about {seconds / 3600:.1f} h"

@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 from .bilateral import BilateralConfig, BilateralController
 from .gravity import GravityModel
 from .robot import ARMS, HOME, JOINT_NAMES, N_JOINTS, ArmIndex, load_model, set_arm_pose
+from .settings import bar_disable
 
 
 class SimulationDiverged(RuntimeError):
@@ -366,7 +367,9 @@ class BilateralSim:
         frames, frame_time = [], []
         ctrl = self.controller
         time = (self.tick + np.arange(n_ticks)) * self.config.dt
-        bar = tqdm(total=n_ticks, disable=not progress, desc=desc, unit="tick", mininterval=0.5)
+        bar = tqdm(  # quiet in a log or a pipe, as every long command's bar (settings.bar_disable)
+            total=n_ticks, disable=bar_disable(progress), desc=desc, unit="tick", mininterval=0.5
+        )
         recorded = n_ticks
         for k in range(n_ticks):
             torque = drive(self, k) if drive is not None else None

@@ -38,7 +38,7 @@ from .policy import (
     load_checkpoint,
 )
 from .pool import torch_threads
-from .settings import bar_disable
+from .settings import about, announce, bar_disable
 
 
 def resolve_device(device: str | torch.device) -> torch.device:
@@ -449,6 +449,11 @@ def published_key(config: PolicyConfig, seed: int, dataset: str | os.PathLike) -
     return {"config": config.to_dict(), "seed": seed, "dataset_key": Path(dataset).name}
 
 
+#: A training step's wall time per preset (s, one thread on this project's two-core machine;
+#: the cpu preset's measured by ``reproduce``): for estimates only.
+STEP_S = {"quick": 0.02, "cpu": 0.15}
+
+
 def ensure_policy(
     config: PolicyConfig,
     seed: int = 0,
@@ -477,6 +482,15 @@ def ensure_policy(
             load_checkpoint(path)
         except ValueError:  # unreadable (e.g. cut off mid-write by an old version): start over
             shutil.rmtree(out)
+    if progress:
+        per_step = STEP_S.get(config.preset) if dev.type == "cpu" else None
+        how_long = f", {about(per_step * config.steps)} on one core" if per_step else ""
+        why = "the cache has no finished run" + ("" if retrain else " and none is published")
+        announce(
+            f"{config.name} ({config.preset} preset, seed {seed}): {why} for this dataset, so it "
+            f"is trained first ({config.steps} steps{how_long}) into {out}; later calls reuse "
+            "it, and a stopped run resumes."
+        )
     return train(
         config,
         dataset,

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import importlib.util
+import json
+import os
+import re
 from pathlib import Path
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,3 +74,24 @@ def test_book_kernels_run_over_ipc_and_are_not_interrupted_at_shutdown():
     finally:
         parent._async_interrupt_kernel = original
     assert sent == [False]
+
+
+EXECUTED = ROOT / "book" / "_build" / "jupyter_execute" / "notebooks"
+
+
+@pytest.mark.skipif(
+    not list(EXECUTED.glob("*.ipynb")) and not os.environ.get("BIMODE_EDU_REQUIRE_BROWSER"),
+    reason="the book has not been built here (jupyter-book build book/ first)",
+)
+def test_the_built_books_cells_print_no_python_warnings():
+    """What a reader sees: no cell of the executed book shows a Python warning (a
+    RuntimeWarning of an empty mean, a UserWarning of torch), in full mode as CI builds it."""
+    pages = sorted(EXECUTED.glob("*.ipynb"))
+    assert len(pages) == 8, pages
+    found = []
+    for page in pages:
+        for cell in json.loads(page.read_text())["cells"]:
+            for out in cell.get("outputs", []):
+                text = "".join(out.get("text", ""))
+                found += [f"{page.name}: {m}" for m in re.findall(r"\w+Warning: [^\n]*", text)]
+    assert not found, found

@@ -1,0 +1,49 @@
+"""What a person sees around long work: one line before a command builds what it was not asked
+for by name (the dataset, a policy), and no progress bar in a log or a pipe."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from bimode_edu import collect, train
+from bimode_edu.model import PolicyConfig
+
+
+def test_a_missing_dataset_is_announced_before_it_is_collected(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("BIMODE_EDU_CACHE", str(tmp_path / "cache"))
+    calls = []
+    monkeypatch.setattr(collect, "collect", lambda folder, *a, **k: calls.append(folder))
+    folder = collect.ensure_dataset(5, progress=True, jobs=2)
+    line = capsys.readouterr().err.strip()
+    assert calls == [folder] and "\n" not in line
+    assert "The 45 demonstrations" in line and str(folder) in line and "on 2 core(s)" in line
+    assert "about 2 min" in line  # 45 x 4 s of one core over 2 cores: 90 s
+    collect.ensure_dataset(5, progress=False, jobs=2)  # asked to be quiet: nothing said
+    assert capsys.readouterr().err == ""
+
+
+def test_a_missing_policy_is_announced_before_it_is_trained(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("BIMODE_EDU_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(train, "ensure_dataset", lambda *a, **k: tmp_path / "data" / ("0" * 16))
+    trained = []
+    monkeypatch.setattr(train, "train", lambda config, data, out, **k: trained.append(out))
+    config = PolicyConfig.named("bimode", "cpu")
+    train.ensure_policy(config, seed=2, progress=True, retrain=True)
+    line = capsys.readouterr().err.strip()
+    assert len(trained) == 1 and "\n" not in line
+    assert line.startswith("bimode (cpu preset, seed 2): the cache has no finished run for")
+    assert f"({config.steps} steps, about" in line and str(trained[0]) in line
+
+
+def test_a_wiping_trial_writes_no_bar_into_a_pipe(tmp_path):
+    """A log or a pipe gets the result line, not a progress bar's carriage returns."""
+    done = subprocess.run(
+        [sys.executable, "-m", "bimode_edu.cli", "wipe", "--speed", "1", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
+    assert "\r" not in done.stderr and "tick/s" not in done.stderr, done.stderr[-300:]
+    assert "3 strokes" in done.stdout
