@@ -147,14 +147,10 @@ def _export_lerobot(args: argparse.Namespace) -> int:
 
     from .collect import ensure_dataset
     from .dataset import export_lerobot, load_dataset
+    from .lerobot import check_new_folder
     from .settings import bar_disable
 
-    out = Path(args.out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):  # before any work
-        raise ValueError(
-            f"--out {out}: exists and is not an empty folder; a dataset is written into a new "
-            "or empty folder"
-        )
+    out = check_new_folder(args.out)  # before any work
     progress = not args.no_progress
     demos = load_dataset(args.dataset or ensure_dataset(5, progress=progress))
     start = time.perf_counter()

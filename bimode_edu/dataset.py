@@ -34,6 +34,7 @@ from .lerobot import (
     RATES,
     LeRobotFormatError,
     Recording,
+    check_new_folder,
     is_lerobot,
     read_lerobot,
     task_text,
@@ -188,12 +189,7 @@ def export_lerobot(
     stored. ``progress(n)``: called after each episode."""
     if rate not in RATES:
         raise ValueError(f"rate = {rate!r}: expected one of {list(RATES)} (Hz)")
-    out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):  # before loading anything
-        raise ValueError(
-            f"--out {out}: exists and is not an empty folder; a dataset is written into a new "
-            "or empty folder"
-        )
+    check_new_folder(out)  # before loading anything
     demos = dataset if isinstance(dataset, Demonstrations) else load_dataset(dataset)
 
     def recordings():

@@ -94,6 +94,18 @@ class Recording:
     task: str
 
 
+def check_new_folder(out: str | os.PathLike) -> Path:
+    """``out`` as a Path if a dataset can be written there: a folder that does not exist yet or
+    is empty, and writable; else :class:`~bimode_edu.files.OutputLocationError` in one line."""
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise OutputLocationError(
+            f"--out {out}: exists and is not an empty folder; a dataset is written into a new "
+            "or empty folder (nothing was written)"
+        )
+    return check_output_dir(out)
+
+
 def is_lerobot(root: str | os.PathLike) -> bool:
     """Whether ``root`` looks like a LeRobot dataset (it has ``meta/info.json``)."""
     return (Path(root) / "meta" / "info.json").is_file()
@@ -275,15 +287,9 @@ def write_lerobot(
     """Write ``recordings`` as a LeRobotDataset v3.0 folder ``out`` (which must not exist or be
     empty). The folder is built beside ``out`` and renamed onto it at the end, so ``out`` holds
     the whole dataset or nothing. ``progress(n)`` is called after each episode."""
-    out = Path(out)
     if isinstance(fps, bool) or not isinstance(fps, int) or fps <= 0:
         raise ValueError(f"fps = {fps!r}: expected a positive whole number of frames per second")
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise OutputLocationError(
-            f"--out {out}: exists and is not an empty folder; a dataset is written into a new "
-            "or empty folder (nothing was written)"
-        )
-    check_output_dir(out)
+    out = check_new_folder(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
