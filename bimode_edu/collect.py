@@ -33,7 +33,7 @@ from tqdm.auto import tqdm
 
 from .artefacts import DATASET_FORMAT, EPISODE_FORMAT, cache_dir
 from .directives import LEVELS, N_CONDITIONS, conditions
-from .files import check_output_dir, provenance, sha256_file, write_json
+from .files import check_output_dir, file_lock, provenance, sha256_file, write_json
 from .pool import die_with_parent
 from .settings import about, announce, bar_disable
 
@@ -198,6 +198,16 @@ def collect(
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise ValueError(f"jobs = {jobs!r}: expected a positive number of worker processes")
     out = Path(out)
+    # Two collects into one folder take turns (a lock in the cache, keyed by the folder): the
+    # second finds the first's episodes finished instead of simulating them again.
+    where = hashlib.sha256(str(out.resolve()).encode()).hexdigest()[:16]
+    lock = cache_dir("locks") / f"collect-{where}.lock"
+    with file_lock(lock, waiting=lambda: announce(f"another collect is writing {out}; waiting")):
+        return _collect(out, plan, jobs, progress, report)
+
+
+def _collect(out: Path, plan: CollectPlan, jobs, progress: bool, report) -> Path:
+    """:func:`collect`'s work, under its lock."""
     key, chash, trials = plan.key(), config_hash(), plan.trials()
     _start_folder(out, plan, key, chash, trials)
     start = time.perf_counter()

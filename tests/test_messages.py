@@ -47,3 +47,29 @@ def test_a_wiping_trial_writes_no_bar_into_a_pipe(tmp_path):
     )
     assert "\r" not in done.stderr and "tick/s" not in done.stderr, done.stderr[-300:]
     assert "3 strokes" in done.stdout
+
+
+def test_two_collects_into_one_folder_take_turns(tmp_path):
+    """The second waits for the first (saying so in one line) and then finds every episode
+    finished, instead of simulating all of them again."""
+    import json
+    import os
+    import time
+
+    env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
+    out = tmp_path / "demos"
+    argv = [sys.executable, "-m", "bimode_edu.cli", "collect", "--quick", "--out", str(out)]
+    first = subprocess.Popen([*argv, "--jobs", "1"], env=env, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while not (out / "plan.json").is_file():  # the first holds the lock and has started
+            assert first.poll() is None and time.monotonic() < deadline, "the first never started"
+            time.sleep(0.2)
+        second = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=600)
+    finally:
+        first.wait(timeout=600)
+    assert first.returncode == 0 and second.returncode == 0, second.stderr[-500:]
+    assert f"another collect is writing {out}; waiting" in second.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert len(manifest["episodes"]) == 9
+    assert manifest["wall_s_this_run"] < 5.0, manifest["wall_s_this_run"]  # nothing left to do
