@@ -217,6 +217,8 @@ def publish(
         }
     published_evaluations = {}
     for file, record in (evaluations or {}).items():
+        if isinstance(record.get("checkpoint"), str):  # this machine's cache path: the name only
+            record = {**record, "checkpoint": Path(record["checkpoint"]).parent.name}
         target = write_json(out / EVALUATIONS_DIR / file, record)  # as the cache writes it
         published_evaluations[file] = sha256_file(target)
     index = {

@@ -161,6 +161,9 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
         sorted(n.rsplit("-", 1)[1] for n in evaluations) == ["grid.json"] * 4 + ["unseen.json"] * 4
     )
     assert prov["published_evaluations"] is False  # measured in this run
+    for name in evaluations:  # no machine's path in what is published
+        text = (folder / "policies" / "evaluations" / name).read_text()
+        assert str(tmp_path) not in text and '"/' not in text, name
     assert (
         "<canvas" in (folder / "rollout_force_1.html").read_text()
         or "meshcat" in (folder / "rollout_force_1.html").read_text()
