@@ -526,6 +526,8 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.stops:
+        return _bench_stops(args)
     from .bench import run_benchmarks
 
     result = run_benchmarks(
@@ -540,6 +542,22 @@ def _bench(args: argparse.Namespace) -> int:
     else:
         for key, value in result.items():
             print(f"{key:32s} {value:,.2f}" if isinstance(value, float) else f"{key:32s} {value}")
+    return 0
+
+
+def _bench_stops(args: argparse.Namespace) -> int:
+    """``bench --stops``: each long command stopped midway; how long its exit took."""
+    from .stop_latency import stop_latencies
+
+    stops = stop_latencies(progress=lambda line: print(line, file=sys.stderr, flush=True))
+    if args.json:
+        print(json.dumps([{**asdict(s), "last_line": s.last_line} for s in stops]))
+        return 0
+    for s in stops:
+        left = f", {len(s.leftover_pids)} processes left" if s.leftover_pids else ""
+        noise = ", noisy" if s.noisy else ""
+        print(f"{s.name:30s} {s.signal:7s} {s.latency_s:6.2f} s  exit {s.returncode}{left}{noise}")
+        print(f"    {s.last_line}")
     return 0
 
 
@@ -891,6 +909,12 @@ def _bench_options(c: argparse.ArgumentParser) -> None:
         help="skip timing one whole collection of the 45 demonstrations (a minute or two)",
     )
     c.add_argument(
+        "--stops",
+        action="store_true",
+        help="instead: how long each long command takes to stop after Ctrl-C or SIGTERM, "
+        "stopped midway in a temporary folder (about 5 min)",
+    )
+    c.add_argument(
         "--no-export",
         action="store_true",
         help="skip the LeRobot export timings (they need the 45 demonstrations, collected first "
@@ -898,24 +922,21 @@ def _bench_options(c: argparse.ArgumentParser) -> None:
     )
 
 
-#: What an interrupted command leaves behind, and how to go on.
-KEPT = {
-    "collect": "finished demonstrations are kept in the output folder",
-    "train": "the last checkpoint (every tenth of the run) is kept in the output folder",
-    "reproduce": "finished trainings, evaluations and the last checkpoint of each running "
-    "training are kept in the cache",
-}
-
-
 def _interrupted(args: argparse.Namespace, argv: list[str]) -> str:
-    """The one line an interrupted command prints: what was kept, and the command that goes on."""
-    kept = KEPT.get(args.command)
-    if kept is None:
+    """The one line an interrupted command prints: exactly what of its work was kept, and where
+    (:func:`~bimode_edu.interrupts.kept`), and the command that goes on from there."""
+    from .interrupts import kept
+
+    what = kept()
+    if not what:
         return f"bimode-edu {args.command}: interrupted; nothing of it was kept"
     again = ["bimode-edu", *argv]
     if args.command == "train" and "--resume" not in argv:
         again.append("--resume")
-    return f"bimode-edu {args.command}: interrupted; {kept}; continue with: {' '.join(again)}"
+    return (
+        f"bimode-edu {args.command}: interrupted; kept {'; '.join(what)}; "
+        f"continue with: {' '.join(again)}"
+    )
 
 
 def _message(err: Exception) -> str:
@@ -926,29 +947,47 @@ def _message(err: Exception) -> str:
     return str(err).splitlines()[0] if str(err) else type(err).__name__
 
 
-def _terminate(signum, frame) -> None:
-    raise KeyboardInterrupt  # SIGTERM ends a command as Ctrl-C does
+def _bars_without_semaphores() -> None:
+    """tqdm guards its bars with a multiprocessing lock: a named semaphore in /dev/shm that a
+    command killed with -9 would leave behind. A command's bars live in one process, so a thread
+    lock guards them as well."""
+    import threading
+
+    from tqdm.std import tqdm
+
+    tqdm.set_lock(threading.RLock())
 
 
 def main(argv: list[str] | None = None) -> int:
-    import signal
+    from .interrupts import handle_signals, stop_requested
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as done:  # --help, --version, or a bad argument (already said in one line)
-        return int(done.code or 0)
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return args.func(args)
-    except (ValueError, OSError) as err:  # bad input, a refused file or folder: one line
-        print(f"bimode-edu {args.command}: error: {_message(err)}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: one line, no traceback
-        print(f"\n{_interrupted(args, argv)}", file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with handle_signals():  # SIGTERM ends a command as Ctrl-C does
+        try:
+            args = build_parser().parse_args(argv)  # (imports torch and MuJoCo: seconds)
+        except SystemExit as done:  # --help, --version, or a bad argument (said in one line)
+            return int(done.code or 0)
+        except BaseException as err:  # Ctrl-C while importing, or an error of its own
+            # (a C extension's import turns a KeyboardInterrupt into an ImportError)
+            if not isinstance(err, KeyboardInterrupt) and not stop_requested():
+                raise
+            print("\nbimode-edu: interrupted while starting; nothing was done", file=sys.stderr)
+            return 130
+        _bars_without_semaphores()
+        try:
+            return args.func(args)
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: one line, no traceback
+            print(f"\n{_interrupted(args, argv)}", file=sys.stderr)
+            return 130
+        except Exception as err:
+            if stop_requested():  # what the stop broke on its way (an import, a write)
+                print(f"\n{_interrupted(args, argv)}", file=sys.stderr)
+                return 130
+            if not isinstance(err, (ValueError, OSError)):
+                raise  # a bug: its traceback
+            # bad input, a refused file or folder, a full disk: one line
+            print(f"bimode-edu {args.command}: error: {_message(err)}", file=sys.stderr)
+            return 2
 
 
 if __name__ == "__main__":

@@ -22,10 +22,8 @@ import json
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +32,8 @@ from tqdm.auto import tqdm
 from .artefacts import DATASET_FORMAT, EPISODE_FORMAT, cache_dir
 from .directives import LEVELS, N_CONDITIONS, conditions
 from .files import check_output_dir, file_lock, provenance, sha256_file, write_json
-from .pool import die_with_parent
+from .interrupts import keeping
+from .pool import Job, run_jobs
 from .settings import about, announce, bar_disable
 
 #: Bytes an episode file takes per sample (gzip'd float64; 121-125 measured on the
@@ -134,7 +133,7 @@ class CollectPlan:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _run_batch(trials: list[dict], out: str, chash: str) -> list[dict]:
+def _run_batch(trials: list[dict], out: str, chash: str, report=None) -> list[dict]:
     """Worker: simulate one batch side by side, write each episode file, return their entries."""
     from .episode import run_episodes
     from .storage import write_episode
@@ -209,7 +208,7 @@ def collect(
 def _collect(out: Path, plan: CollectPlan, jobs, progress: bool, report) -> Path:
     """:func:`collect`'s work, under its lock."""
     key, chash, trials = plan.key(), config_hash(), plan.trials()
-    _start_folder(out, plan, key, chash, trials)
+    planned = _start_folder(out, plan, key, chash, trials)
     start = time.perf_counter()
     done = {}
     for t in trials:
@@ -234,8 +233,18 @@ def _collect(out: Path, plan: CollectPlan, jobs, progress: bool, report) -> Path
         if report is not None:
             report(len(done))
 
+    def kept() -> str | None:  # the episode files on disk now; those renamed in are complete
+        on_disk = sum((out / t["file"]).is_file() for t in trials)
+        if on_disk > len(found):
+            return f"{on_disk} of the {len(trials)} demonstrations in {out}"
+        if planned:  # a first run stopped before its first batch: only the plan is there
+            return f"the plan of the {len(trials)} demonstrations in {out} (none finished yet)"
+        return None  # nothing new since this run started
+
+    found = set(done)
     try:
-        _run_batches(batches, out, chash, jobs, finished)
+        with keeping(kept):
+            _run_batches(batches, out, chash, jobs, finished)
     finally:
         bar.close()
     entries = [done[t["file"]] for t in trials]
@@ -243,9 +252,10 @@ def _collect(out: Path, plan: CollectPlan, jobs, progress: bool, report) -> Path
     return write_json(out / "manifest.json", _manifest(plan, key, chash, entries, start))
 
 
-def _start_folder(out: Path, plan: CollectPlan, key: str, chash: str, trials: list[dict]) -> None:
+def _start_folder(out: Path, plan: CollectPlan, key: str, chash: str, trials: list[dict]) -> bool:
     """Make ``out`` ready to collect into: refuse another dataset's folder, drop files a killed
-    worker left half-written, check the free space, and write ``plan.json`` on a first run."""
+    worker left half-written, check the free space, and write ``plan.json`` on a first run
+    (then True)."""
     plan_path = out / "plan.json"
     old = _read_plan(plan_path) if plan_path.exists() else None
     if old is not None and old.get("dataset_key") != key:
@@ -262,6 +272,7 @@ def _start_folder(out: Path, plan: CollectPlan, key: str, chash: str, trials: li
         write_json(
             plan_path, {"dataset_key": key, "config_hash": chash, "trials": trials, **asdict(plan)}
         )
+    return old is None
 
 
 def _run_batches(
@@ -271,25 +282,17 @@ def _run_batches(
     jobs: int | None,
     finished: Callable[[list[dict]], None],
 ) -> None:
-    """Simulate and write every batch, in this process (one job) or in a pool of ``jobs``
-    spawned workers; ``finished(entries)`` after each batch. On an error (a worker's, e.g. a
-    full disk) the batches not started are dropped and the error is raised."""
+    """Simulate and write every batch, in this process (one job) or in the worker pool of
+    ``jobs`` processes (:func:`~bimode_edu.pool.run_jobs`); ``finished(entries)`` after each
+    batch. Ctrl-C, SIGTERM or a worker's error (e.g. a full disk) stops every batch at once: the
+    episode files already renamed into place are kept, the rest redone on the next run."""
     if not batches:
         return
-    jobs = min(jobs or os.cpu_count() or 1, len(batches))
-    if jobs <= 1:
-        for batch in batches:
-            finished(_run_batch(batch, str(out), chash))
-        return
-    pool = ProcessPoolExecutor(
-        jobs, mp_context=get_context("spawn"), initializer=die_with_parent, initargs=(os.getpid(),)
-    )
-    try:
-        futures = [pool.submit(_run_batch, b, str(out), chash) for b in batches]
-        for future in as_completed(futures):
-            finished(future.result())
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    workers = min(jobs or os.cpu_count() or 1, len(batches))
+    work = [
+        Job(f"condition {b[0]['condition']}", _run_batch, (b, str(out), chash)) for b in batches
+    ]
+    run_jobs(work, workers, on_result=lambda key, entries: finished(entries), uses_torch=False)
 
 
 def _manifest(plan: CollectPlan, key: str, chash: str, entries: list[dict], start: float) -> dict:

@@ -22,11 +22,13 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from multiprocessing import get_context
+from multiprocessing.connection import wait as connection_wait
 from typing import Any
+
+from .interrupts import check
 
 #: Intra-op torch threads of every training and evaluation (see the module docstring).
 THREADS = 1
@@ -73,12 +75,23 @@ def _check_workers(workers: object) -> int:
     return workers
 
 
-def run_jobs(jobs: Sequence[Job], workers: int, bar=None, name: str = "jobs") -> dict[str, Any]:
+def run_jobs(
+    jobs: Sequence[Job],
+    workers: int,
+    bar=None,
+    name: str = "jobs",
+    on_result: Callable[[str, Any], None] | None = None,
+    uses_torch: bool = True,
+) -> dict[str, Any]:
     """Run ``jobs`` (in ``workers`` processes, or here when 1) and return their results by key.
 
     ``bar`` (a tqdm bar whose total is the jobs' summed size, or None) follows their progress;
-    a job that resumes is announced as ``name: resuming KEY from DONE / SIZE``.
-    The first job that raises cancels the ones not started and re-raises in the parent.
+    a job that resumes is announced as ``name: resuming KEY from DONE / SIZE``;
+    ``on_result(key, result)`` is called here as each job finishes. The first job that raises,
+    Ctrl-C or SIGTERM stops the rest at once: jobs not started are cancelled and running workers
+    are terminated (their work so far is lost; what a job writes, it writes atomically), and
+    the error is raised here. ``uses_torch``: the workers import torch and set its canonical
+    thread count when they start (a job that needs no torch spares them the import).
     """
     workers = _check_workers(workers)
     keys = [j.key for j in jobs]
@@ -96,94 +109,211 @@ def run_jobs(jobs: Sequence[Job], workers: int, bar=None, name: str = "jobs") ->
                 )
     if workers == 1 or len(jobs) <= 1:
         results = {}
-        with torch_threads():
+        with torch_threads() if uses_torch else nullcontext():
             for job in jobs:
                 running.add(job.key)
                 state.show()
 
                 def report(done: int, note: str = "", key: str = job.key) -> None:
+                    check()  # a stop swallowed inside the job's work ends it here
                     progress[key], notes[key] = done, note
                     state.show(throttle=True)
 
                 results[job.key] = job.fn(*job.args, report=report)
+                if on_result is not None:
+                    on_result(job.key, results[job.key])
                 progress[job.key] = job.size
                 running.discard(job.key)
                 state.show()
         return results
-    return _run_in_pool(jobs, workers, state, progress, running)
+    return _run_in_pool(jobs, workers, state, progress, running, on_result, uses_torch)
 
 
-def _run_in_pool(jobs, workers, state, progress, running) -> dict[str, Any]:
-    notes = state.notes
+def _run_in_pool(jobs, workers, state, progress, running, on_result, uses_torch) -> dict:
+    """The pool: ``workers`` spawned processes, each with a pipe of its own to the parent, over
+    which it is handed one job at a time and sends back its progress and its result.
+
+    Pipes and nothing else, on purpose: ``concurrent.futures`` and ``multiprocessing`` queues
+    hold named semaphores (``/dev/shm/sem.mp-*``) that outlive a process group killed with -9,
+    and a pool's shutdown waits for the jobs its workers run; here every stop is the parent's.
+    """
     context = get_context("spawn")
-    # Progress from the workers, through a pipe each worker receives when it starts. (A pipe, not
-    # a multiprocessing.Queue: its semaphores would outlive workers stopped by Ctrl-C. Messages
-    # are a few dozen bytes, so each send is one atomic write even with several writers.)
-    reader, writer = context.Pipe(duplex=False)
-    pool = ProcessPoolExecutor(
-        min(workers, len(jobs)),
-        mp_context=context,
-        initializer=_init_worker,
-        initargs=(writer, os.getpid()),
-    )
-    futures: dict[Future, str] = {
-        pool.submit(_call, job.fn, job.args, job.key): job.key for job in jobs
-    }
-    results = {}
-    pending = set(futures)
+    queue = list(jobs)  # not started yet, in order
+    size = {j.key: j.size for j in jobs}
+    results: dict[str, Any] = {}
+    pool: list[_Worker] = []
     try:
-        while pending:
-            finished, pending = wait(pending, timeout=REFRESH_S, return_when=FIRST_COMPLETED)
-            _drain(reader, progress, running, notes)
-            for future in finished:
-                key = futures[future]
-                results[key] = future.result()  # re-raises a worker's error here
-                progress[key] = next(j.size for j in jobs if j.key == key)
-                running.discard(key)
+        with _ctrl_c_held():  # workers are born deaf to Ctrl-C, which is the parent's to handle
+            for _ in range(min(workers, len(jobs))):
+                pool.append(_Worker.start(context, uses_torch))
+        for worker in pool:
+            worker.hand(queue)
+        while any(w.key is not None for w in pool):
+            busy = [w for w in pool if w.key is not None]
+            ready = connection_wait(
+                [w.conn for w in busy] + [w.process.sentinel for w in busy], timeout=REFRESH_S
+            )
+            check()  # a stop swallowed somewhere Python could not raise it
+            for worker in busy:
+                if worker.conn in ready or worker.conn.poll():
+                    _receive(worker, queue, results, progress, running, state, size, on_result)
+                elif worker.process.sentinel in ready:
+                    raise RuntimeError(
+                        f"the worker running {worker.key} died "
+                        f"(exit code {worker.process.exitcode})"
+                    )
             state.show()
     except BaseException:
         # Ctrl-C, SIGTERM or a job's error: stop every worker now rather than wait for the jobs
-        # they are running (a training's last checkpoint is complete on disk, written atomically).
-        for process in list(getattr(pool, "_processes", {}).values()):
-            process.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
+        # they are running (what a job writes, it writes atomically: a training's last
+        # checkpoint, a demonstration's file, stay whole on disk).
+        _stop(pool)
         raise
-    finally:
-        reader.close()
-        writer.close()
-    pool.shutdown(wait=True)
+    for worker in pool:  # all done: each worker is told to end, and reaped
+        worker.end()
     return results
 
 
-def _drain(reader, progress: dict, running: set, notes: dict) -> None:
-    while reader.poll():
-        key, done, note = reader.recv()
-        progress[key], notes[key] = done, note
-        running.add(key)
+def _receive(worker, queue, results, progress, running, state, size, on_result) -> None:
+    """Everything ``worker`` has sent: progress, or its job's result (then it gets the next)."""
+    while worker.key is not None and worker.conn.poll():
+        try:
+            kind, key, *payload = worker.conn.recv()
+        except (EOFError, OSError):  # the worker is gone (killed, or crashed in C code)
+            worker.process.join(timeout=5)
+            raise RuntimeError(
+                f"the worker running {worker.key} died (exit code {worker.process.exitcode})"
+            ) from None
+        if kind == "progress":
+            progress[key], state.notes[key] = payload
+            running.add(key)
+        elif kind == "error":
+            error, remote = payload
+            if remote and hasattr(error, "add_note"):
+                error.add_note(f"in the worker running {key}:\n{remote}")
+            raise error
+        else:
+            results[key] = payload[0]
+            progress[key] = size[key]
+            running.discard(key)
+            if on_result is not None:
+                on_result(key, results[key])
+            worker.hand(queue)
 
 
-_PROGRESS = None  # a worker's end of the progress pipe
+class _Worker:
+    """One worker process and the parent's end of its pipe; ``key``: the job it runs, or None."""
+
+    def __init__(self, process, conn) -> None:
+        self.process, self.conn, self.key = process, conn, None
+
+    @classmethod
+    def start(cls, context, uses_torch: bool) -> _Worker:
+        ours, theirs = context.Pipe(duplex=True)
+        process = context.Process(
+            target=_worker_main, args=(theirs, os.getpid(), uses_torch), daemon=True
+        )
+        process.start()
+        theirs.close()
+        return cls(process, ours)
+
+    def hand(self, queue: list) -> None:
+        """The next job of ``queue`` to this worker, or none: it is idle then."""
+        self.key = None
+        if queue:
+            job = queue.pop(0)
+            self.conn.send((job.fn, job.args, job.key))
+            self.key = job.key
+
+    def end(self) -> None:
+        try:
+            self.conn.send(None)
+        except OSError:
+            pass
+        self.process.join(timeout=10)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+        self.conn.close()
 
 
-def _init_worker(progress, parent: int) -> None:
-    """A worker: the canonical thread count; Ctrl-C is the parent's to handle (it stops the
-    workers); and on Linux the worker dies with its parent, even a parent killed with -9."""
+def _stop(pool: list[_Worker]) -> None:
+    """Terminate every worker at once, not waiting for its job, and reap them all."""
+    for worker in pool:
+        if worker.process.is_alive():
+            worker.process.terminate()
+    for worker in pool:
+        worker.process.join(timeout=5)
+        if worker.process.is_alive():  # deaf to SIGTERM (stuck in C code): the sure way
+            worker.process.kill()
+            worker.process.join(timeout=5)
+        worker.conn.close()
+
+
+@contextmanager
+def _ctrl_c_held() -> Iterator[None]:
+    """Hold SIGINT back from this thread for the block, and deliver it after: the processes the
+    block starts inherit the held signal, so a Ctrl-C while a worker is still starting (before
+    it ignores SIGINT) prints no traceback from it."""
     import signal
 
-    import torch
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
-    global _PROGRESS
-    _PROGRESS = progress
-    torch.set_num_threads(THREADS)
-    # tqdm guards its bars with a multiprocessing lock, a semaphore that a worker stopped by the
-    # parent would leak; a worker's bars are off anyway, so a thread lock does.
+
+_CONN = None  # a worker's end of its pipe to the parent
+
+
+def _worker_main(conn, parent: int, uses_torch: bool) -> None:
+    """A worker's life: the canonical thread count, deaf to Ctrl-C (the parent stops it), dead
+    with its parent; then the jobs it is handed, one at a time, until it is told to end."""
+    import signal
+    import traceback
+
+    global _CONN
+    _CONN = conn
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+    if uses_torch:
+        import torch
+
+        torch.set_num_threads(THREADS)
+    # tqdm guards its bars with a multiprocessing lock, a named semaphore that a worker stopped
+    # by the parent would leak; a worker's bars are off anyway, so a thread lock does.
     import threading
 
     from tqdm.std import tqdm
 
     tqdm.set_lock(threading.RLock())
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    die_with_parent(parent)
+    while True:
+        try:
+            task = conn.recv()
+        except EOFError:  # the parent is gone
+            return
+        if task is None:
+            return
+        fn, args, key = task
+        conn.send(("progress", key, 0, ""))
+
+        def report(done: int, note: str = "", key: str = key) -> None:
+            conn.send(("progress", key, int(done), str(note)[:40]))
+
+        try:
+            result = fn(*args, report=report)
+        except BaseException as err:  # sent whole when it pickles, else as its text
+            remote = traceback.format_exc()
+            try:
+                conn.send(("error", key, err, remote))
+            except Exception:
+                conn.send(("error", key, RuntimeError(f"{type(err).__name__}: {err}"), remote))
+            continue
+        conn.send(("result", key, result))
 
 
 def die_with_parent(parent: int) -> None:
@@ -200,16 +330,6 @@ def die_with_parent(parent: int) -> None:
             pass
         if os.getppid() != parent:  # orphaned before the line above: adopted by another process
             os._exit(1)
-
-
-def _call(fn, args, key):
-    """In a worker: run one job, relaying its progress to the parent."""
-    _PROGRESS.send((key, 0, ""))
-
-    def report(done: int, note: str = "") -> None:
-        _PROGRESS.send((key, int(done), str(note)[:40]))
-
-    return fn(*args, report=report)
 
 
 class _BarState:

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from .artefacts import SHOWCASE_FORMAT, cache_dir
+from .artefacts import SHOWCASE_FORMAT, cache_dir, cache_root
 from .collect import CollectPlan, ensure_dataset
 from .dataset import load_dataset
 from .evaluation import (
@@ -44,6 +44,7 @@ from .evaluation import (
     response_of,
 )
 from .files import atomic_write, file_lock, provenance, save_figure, sha256_file, write_json
+from .interrupts import covering, keeping
 from .model import PRESETS, PolicyConfig
 from .policy import (
     TrainedPolicy,
@@ -388,11 +389,12 @@ def _dataset_stage(plan: Experiment, stages: _Stages, progress: bool):
 
 def _train_jobs(
     runs, preset: str, dataset: Path, device: str, retrain: bool = False
-) -> tuple[list[Job], set]:
-    """One pool job per (configuration, seed) of ``runs``, and the runs already finished (in the
-    cache or, unless ``retrain``, published: :func:`~bimode_edu.train.ensure_policy`)."""
+) -> tuple[list[Job], set, dict[str, Path]]:
+    """One pool job per (configuration, seed) of ``runs``, the runs already finished (in the
+    cache or, unless ``retrain``, published: :func:`~bimode_edu.train.ensure_policy`), and each
+    job's checkpoint path by its key."""
     steps = PRESETS[preset]["steps"]
-    jobs, cached_runs = [], set()
+    jobs, cached_runs, paths = [], set(), {}
     for name, s in runs:
         config = PolicyConfig.named(name, preset)
         out = policy_dir(config, s, dataset, device)
@@ -405,7 +407,40 @@ def _train_jobs(
         args = (name, preset, s, DEMOS_PER_CONDITION[preset], device, retrain)
         done = _steps_done(ckpt, steps)
         jobs.append(Job(_run_key(name, s), _train_job, args, size=steps, done=done))
-    return jobs, cached_runs
+        paths[_run_key(name, s)] = ckpt
+    return jobs, cached_runs, paths
+
+
+def _trainings_kept(jobs: list[Job], paths: dict[str, Path], steps: int):
+    """What the trainings of ``jobs`` left in the cache: finished runs, and stopped ones at
+    their last checkpoint (read from disk: :func:`~bimode_edu.interrupts.keeping`'s word)."""
+
+    def describe() -> str | None:
+        trained, stopped = 0, []
+        for job in jobs:
+            ckpt = paths[job.key]
+            if job.done >= steps or not ckpt.is_file():
+                continue  # finished before this run, or not begun
+            try:
+                state = load_checkpoint(ckpt)
+            except ValueError:
+                continue
+            if "latent_commands" in state:
+                trained += 1
+            elif int(state["step"]) > job.done:
+                stopped.append(int(state["step"]))
+        parts = []
+        if trained:
+            parts.append(f"{trained} finished training{'s' * (trained > 1)}")
+        if stopped:
+            at = ", ".join(str(s) for s in sorted(stopped))
+            parts.append(
+                f"{len(stopped)} stopped at step{'s' * (len(stopped) > 1)} {at} of {steps} "
+                "(resumed on the next run)"
+            )
+        return f"{' and '.join(parts)} in {cache_dir('policies')}" if parts else None
+
+    return covering(describe)
 
 
 def checkpoint_path(entry: dict) -> Path:
@@ -428,11 +463,13 @@ def ensure_policies(
     core, as ``reproduce`` trains them (the same cache, so either reuses the other's work); one
     bar counts their steps."""
     dataset = ensure_dataset(DEMOS_PER_CONDITION[preset], progress=progress)
-    pool_jobs, _ = _train_jobs(runs, preset, dataset, "cpu", retrain)
+    pool_jobs, _, ckpts = _train_jobs(runs, preset, dataset, "cpu", retrain)
     steps = PRESETS[preset]["steps"]
     bar = tqdm(total=steps * len(runs), desc="train", unit="step", disable=bar_disable(progress))
     try:
-        paths = run_jobs(pool_jobs, jobs or default_workers(len(pool_jobs)), bar, name="train")
+        with keeping(_trainings_kept(pool_jobs, ckpts, steps)):
+            workers = jobs or default_workers(len(pool_jobs))
+            paths = run_jobs(pool_jobs, workers, bar, name="train")
     finally:
         bar.close()
     return {(name, s): Path(paths[_run_key(name, s)]) for name, s in runs}
@@ -443,10 +480,11 @@ def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: boo
     their checkpoints' paths."""
     preset, runs = plan.preset, plan.runs
     steps = PRESETS[preset]["steps"]
-    jobs, cached_runs = _train_jobs(runs, preset, dataset, plan.device, plan.retrain)
+    jobs, cached_runs, ckpts = _train_jobs(runs, preset, dataset, plan.device, plan.retrain)
     bar = stages.start("train", len(runs), progress, total=steps * len(runs), unit="step")
     # Trainings on an accelerator share it one after another; CPU trainings take a core each.
-    paths = run_jobs(jobs, plan.workers if plan.device == "cpu" else 1, bar, name="train")
+    with keeping(_trainings_kept(jobs, ckpts, steps)):
+        paths = run_jobs(jobs, plan.workers if plan.device == "cpu" else 1, bar, name="train")
     checkpoints = {(name, s): Path(paths[_run_key(name, s)]) for name, s in runs}
     for run in runs:
         wall = load_checkpoint(checkpoints[run])["wall_s"]
@@ -504,7 +542,20 @@ def _evaluate_stage(
     cached = {j.key for j in grid if stored(j, "grid")}
     cached |= {j.key for j in unseen_jobs if stored(j, "unseen")}
     bar = stages.start("evaluate", len(grid), progress, total=len(jobs), desc="evaluate + unseen")
-    results = run_jobs(jobs, plan.workers, bar)
+    measured: list[str] = []  # the jobs this run finished (each cached as it ends)
+
+    def kept() -> str | None:
+        n = len(measured)
+        what = f"{n} of the {len(jobs)} rollout studies (evaluations, unseen levels, showcase)"
+        return f"{what} in {cache_root()}" if n else None
+
+    def ended(key: str, result) -> None:
+        from_cache = key in cached or (key == "showcase" and result[2])
+        if not from_cache:  # measured here, so cached as it ended
+            measured.append(key)
+
+    with keeping(covering(kept)):
+        results = run_jobs(jobs, plan.workers, bar, on_result=ended)
     evaluations: dict[str, list[dict]] = {name: [] for name in DISPLAY_NAMES}
     unseen: dict[str, list[dict]] = {name: [] for name in DISPLAY_NAMES}
     for name, s in plan.runs:

@@ -105,6 +105,7 @@ def table(
         }
         if all("teacher_forced" in e for e in evs):
             row["teacher_forced"] = teacher_forced_summary([e["teacher_forced"] for e in evs])
+        row["preset"] = evs[0].get("config", {}).get("preset")
         if responses and responses.get(name):
             row["response"] = response_summary(responses[name])
         rows.append(row)
@@ -134,12 +135,10 @@ def teacher_forced_summary(reports: Sequence[dict]) -> dict:
         },
         "l1": spread([f["all"]["l1"] for f in fidelity]),
         "departure_ratio": {
-            c: spread([x["temporal"]["departure"]["by_command"][c]["ratio"] for x in leverage])
-            for c in commands
+            c: spread([_ratio(x, "temporal", "departure", c) for x in leverage]) for c in commands
         },
         "press_ratio": {
-            c: spread([x["physical"]["press"]["by_command"][c]["ratio"] for x in leverage])
-            for c in commands
+            c: spread([_ratio(x, "physical", "press", c) for x in leverage]) for c in commands
         },
         "cruise_leverage": spread([x["temporal"]["cruise"]["leverage"] for x in leverage]),
         "cruise_demonstrated_leverage": leverage[0]["temporal"]["cruise"]["demonstrated_leverage"],
@@ -148,6 +147,29 @@ def teacher_forced_summary(reports: Sequence[dict]) -> dict:
             [_fraction(x, "physical", "difference") for x in leverage]
         ),
     }
+
+
+#: A teacher-forced ratio whose demonstrated denominator is under this fraction of its axis's
+#: largest demonstrated value (over phases and commands) is not shown: on 9 quick-preset
+#: demonstrations the standing start moves Joint1 by 0.0002 rad against 0.10 rad in cruise, and
+#: a predicted 0.01 over it reads -600. On the 45 demonstrations the smallest is 4 % (the weak
+#: press, 0.032 of 0.73 Nm).
+NEAR_ZERO_FRACTION = 0.02
+
+
+def _ratio(leverage: dict, axis: str, kind: str, command: str) -> float:
+    """Predicted over demonstrated of one command in one phase, NaN where the demonstrated value
+    is near zero (:data:`NEAR_ZERO_FRACTION`): then the ratio is noise over noise."""
+    scale = max(
+        abs(e["demonstrated"])
+        for phase in leverage[axis].values()
+        for e in phase["by_command"].values()
+        if np.isfinite(e["demonstrated"])
+    )
+    entry = leverage[axis][kind]["by_command"][command]
+    if not abs(entry["demonstrated"]) >= NEAR_ZERO_FRACTION * scale:
+        return float("nan")
+    return entry["ratio"]
 
 
 def _fraction(leverage: dict, axis: str, how: str) -> float:
@@ -222,6 +244,25 @@ def teacher_forced_markdown(rows: Sequence[dict]) -> str:
         [f"speed {v}: 0.5 s ratio" for v in levels] + ["L1 (normalised)"],
         lambda t: [_cell(t["ratio_0.5s"][v], 2) for v in levels] + [_cell(t["l1"], 3)],
     )
+    head = (
+        f"## Teacher-forced chunks ({first['on']} demonstrations)\n\n"
+        + chunks
+        + "\nPredicted over recorded Joint1 displacement within a chunk (least squares; 1 moves as "
+        "demonstrated, 0 is a flat chunk), and the L1 error along the chunk.\n\n"
+        + "## Command leverage, teacher-forced (predicted over demonstrated; 1 = as demonstrated)"
+        + "\n\n"
+    )
+    if any(r.get("preset") == "quick" for r in rows):
+        return head + (
+            "Not shown for the quick preset: its policies train for seconds, so how their chunks "
+            "answer a command says nothing of the method (`--preset cpu` measures it).\n"
+        )
+    blank = [
+        f"{what} {c}"
+        for what, key in (("departure, speed", "departure_ratio"), ("press, force", "press_ratio"))
+        for c in commands
+        if all(not np.isfinite(r["teacher_forced"][key][c]["mean"]) for r in rows)
+    ]
     demo = first["cruise_demonstrated_leverage"]
     mid = "cruise_leverage_fraction" in first and "stroke_difference_fraction" in first
     leverage = table_of(
@@ -241,13 +282,14 @@ def teacher_forced_markdown(rows: Sequence[dict]) -> str:
         ),
     )
     return (
-        f"## Teacher-forced chunks ({first['on']} demonstrations)\n\n"
-        + chunks
-        + "\nPredicted over recorded Joint1 displacement within a chunk (least squares; 1 moves as "
-        "demonstrated, 0 is a flat chunk), and the L1 error along the chunk.\n\n"
-        + "## Command leverage, teacher-forced (predicted over demonstrated; 1 = as demonstrated)"
-        + "\n\n"
+        head
         + leverage
+        + (
+            f"\n— ({', '.join(blank)}): the demonstrated value is near zero (under "
+            f"{NEAR_ZERO_FRACTION:.0%} of the axis's largest), so a ratio over it means nothing.\n"
+            if blank
+            else ""
+        )
         + "\nDeparture: Joint1 displacement over the next chunk from standing pressed before the "
         "first stroke. Press: the Joint2/3 press at the end of the next chunk from hovering just "
         "before the pad lands. In both, nothing in the state tells the level: only the command "

@@ -20,6 +20,7 @@ from tqdm.auto import tqdm
 
 from .bilateral import BilateralConfig, BilateralController
 from .gravity import GravityModel
+from .interrupts import check
 from .robot import ARMS, HOME, JOINT_NAMES, N_JOINTS, ArmIndex, load_model, set_arm_pose
 from .settings import bar_disable
 
@@ -372,6 +373,8 @@ class BilateralSim:
         )
         recorded = n_ticks
         for k in range(n_ticks):
+            if k % 256 == 0:
+                check()  # a Ctrl-C swallowed in a callback still stops the run
             torque = drive(self, k) if drive is not None else None
             if k % frame_every == 0:
                 if on_frame is not None:

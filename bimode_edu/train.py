@@ -28,6 +28,7 @@ from .dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
 from .directives import LEVELS, N_CONDITIONS, level_indices
 from .fidelity import directive_map, teacher_forced_report
 from .files import check_output_dir, provenance, write_json
+from .interrupts import check, keeping
 from .model import BiModePolicy, PolicyConfig, losses
 from .policy import (
     TrainedPolicy,
@@ -211,8 +212,18 @@ def train(
         "eval": eval_every or max(1, config.steps // 10),  # validation: 10 (it costs a pass)
         "checkpoint": checkpoint_every or max(1, config.steps // 10),
     }
-    if _fit(run, config, train_set, val_set, every, stop_after, progress, report):
-        _finish(run, train_set, train_set.normalizer, demos, out)
+    start_step = run.step
+
+    def kept() -> str | None:  # the checkpoint this run wrote last (run.save is atomic)
+        if run.saved_step is None or (run.saved_step == start_step and not run.finished):
+            return None
+        if run.finished:
+            return f"the trained policy {ckpt_path}"
+        return f"the checkpoint at step {run.saved_step} of {config.steps} in {out}"
+
+    with keeping(kept):
+        if _fit(run, config, train_set, val_set, every, stop_after, progress, report):
+            _finish(run, train_set, train_set.normalizer, demos, out)
     return ckpt_path
 
 
@@ -229,6 +240,8 @@ class _Run:
         self.generator = torch.Generator().manual_seed(seed)
         self.step, self.log, self.wall = 0, [], 0.0
         self.dev, self.path, self.header = dev, path, header
+        self.saved_step: int | None = None  # the step of the last checkpoint this run wrote
+        self.finished = False  # the final checkpoint (with the latent commands) is written
 
     def save(self, final: dict | None = None) -> None:
         dev = self.dev
@@ -245,6 +258,7 @@ class _Run:
             **(final or {}),
         }
         _save(self.path, state)
+        self.saved_step, self.finished = self.step, final is not None
 
     def restore(self, config: PolicyConfig, seed: int, dataset_key: str) -> None:
         """Continue from the checkpoint at :attr:`path`; refused, naming what differs, if it was
@@ -336,6 +350,7 @@ def _fit(
     start = time.perf_counter() - run.wall
     running: dict[str, float] = {}
     while run.step < config.steps:
+        check()  # a Ctrl-C swallowed in a callback still stops the run
         idx = torch.randint(len(train_set), (config.batch_size,), generator=run.generator)
         batch = train_set.batch(idx, dev)
         out_l = losses(model, shift(batch) if shift else batch)

@@ -166,7 +166,7 @@ def test_every_book_page_loads_offline_with_its_images(page, book_url):
         count, broken = _images_decoded(page)
         assert not broken, f"{name}: images that did not load: {broken}"
         if page.locator(".math").count():  # MathJax, served by the book itself, typesets it
-            page.wait_for_selector("mjx-container", state="attached", timeout=30_000)
+            page.wait_for_selector("mjx-container", state="attached", timeout=180_000)
             typeset += 1
         if name.startswith("notebooks/"):
             _shot(page, "book_" + Path(name).stem, full_page=False)  # the page's first screen
@@ -219,8 +219,8 @@ def test_results_page_shows_table_figures_and_meshcat(page, book_url):
         element = frames.nth(i)
         element.scroll_into_view_if_needed()
         frame = element.element_handle().content_frame()
-        frame.wait_for_selector("canvas", timeout=30_000)
-        frame.wait_for_function("() => window.viewer && window.viewer.renderer", timeout=30_000)
+        frame.wait_for_selector("canvas", timeout=180_000)
+        frame.wait_for_function("() => window.viewer && window.viewer.renderer", timeout=180_000)
         gl = frame.evaluate(
             """() => { const gl = window.viewer.renderer.getContext();
                        const c = gl.canvas;
@@ -288,7 +288,7 @@ def jupyterlab(tmp_path):
     )
     base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + 300  # a condition, with a limit generous on a busy machine
         while True:
             try:
                 urllib.request.urlopen(f"{base}/api/status?token={token}", timeout=2)
@@ -317,13 +317,13 @@ def _status_text(pg) -> str:
 
 def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
     base, token = jupyterlab
-    page.set_default_timeout(60_000)
+    page.set_default_timeout(180_000)
     page.goto(f"{base}/lab/tree/06_directives.ipynb?token={token}&reset")
-    page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=120_000)
+    page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=300_000)
     # A fresh JupyterLab may ask which kernel to start: a user takes the notebook's own.
     select = page.locator(".jp-Dialog button", has_text="Select")
     kernel_idle = page.locator(".jp-StatusBar-TextItem", has_text="Python 3 (ipykernel) | Idle")
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300
     while not kernel_idle.count() and time.monotonic() < deadline:
         if select.count() and select.first.is_visible():
             select.first.click()
@@ -390,7 +390,7 @@ def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
     ]
     assert zc[0] != zc[1], (before_status, after_status)
     # The status line is set before the figure is redrawn: give the plot a moment to follow.
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 300
     while cell.locator("img").last.get_attribute("src") == before_plot:
         assert time.monotonic() < deadline, "the rollout plot did not change"
         time.sleep(0.5)

@@ -46,22 +46,17 @@ def test_bench_rollout_timings(quick_run):
     assert all(v > 0 for v in result.values())
 
 
-def test_ctrl_c_ends_in_one_line_naming_the_command_that_continues(monkeypatch, capsys):
+def test_ctrl_c_before_anything_was_kept_says_so_in_one_line(monkeypatch, capsys):
     from bimode_edu import cli
 
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_train", interrupted)
-    argv = ["train", "--config", "bimode", "--preset", "quick", "--out", "somewhere"]
-    assert main(argv) == 130
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    assert "interrupted; the last checkpoint" in err[0]
-    assert err[0].endswith("continue with: bimode-edu " + " ".join(argv) + " --resume")
-    monkeypatch.setattr(cli, "_wipe", interrupted)
-    assert main(["wipe", "--out", "somewhere"]) == 130
-    assert "nothing of it was kept" in capsys.readouterr().err
+    for command, argv in (("_train", ["train", "--out", "somewhere"]), ("_wipe", ["wipe"])):
+        monkeypatch.setattr(cli, command, interrupted)
+        assert main(argv) == 130
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"bimode-edu {argv[0]}: interrupted; nothing of it was kept"]
 
 
 def test_bench_rejects_bad_sizes(capsys):
@@ -191,38 +186,6 @@ def test_rollout_response_writes_the_curves_of_both_axes(quick_run, small, tmp_p
     assert (out / "response.png").stat().st_size > 10_000
     assert main([*args, "--grid", *opts, "--out", str(tmp_path / "both")]) == 2
     assert "--grid and --response" in capsys.readouterr().err
-
-
-def test_ctrl_c_during_collect_ends_in_one_line_and_the_same_command_finishes(tmp_path):
-    """SIGINT (what Ctrl-C sends) to a running ``collect``: exit code 130, one line naming what was
-    kept and the command that continues, no traceback; that command then completes the dataset."""
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    out = tmp_path / "demos"
-    cli = [sys.executable, "-m", "bimode_edu.cli"]
-    command = [*cli, "collect", "--out", str(out), *"--demos-per-condition 1 --jobs 2".split()]
-    env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
-    proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not (out / "plan.json").exists():
-        assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.05)
-    time.sleep(1.0)  # the workers are simulating
-    proc.send_signal(signal.SIGINT)
-    err = proc.communicate(timeout=60)[1]
-    assert proc.returncode == 130, err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert "Traceback" not in err and len(lines) == 1, err
-    kept = "finished demonstrations are kept in the output folder"
-    again_line = "bimode-edu " + " ".join(command[3:])
-    assert lines[0] == f"bimode-edu collect: interrupted; {kept}; continue with: {again_line}"
-    assert not list(out.glob("*.tmp")) and not (out / "manifest.json").exists()
-    again = subprocess.run(command, env=env, capture_output=True, text=True)
-    assert again.returncode == 0, again.stderr
-    assert len(json.loads((out / "manifest.json").read_text())["episodes"]) == 9
 
 
 def test_provenance_names_the_commit_a_wheel_was_built_from(tmp_path, monkeypatch):

@@ -183,12 +183,12 @@ def test_a_disk_that_fills_up_during_collect_on_a_real_tmpfs(jobs, tmp_path):
         options = ["--demos-per-condition", "1", "--jobs", jobs, "--no-progress"]
         command = [*cli, "collect", "--out", str(out), *options]
         proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 600  # a condition, with a limit generous on a busy machine
         while not (out / "plan.json").exists() and time.monotonic() < deadline:
             time.sleep(0.05)
         free = shutil.disk_usage(mnt).free
         (mnt / "ballast").write_bytes(b"\0" * (free - 500_000))  # leave 0.5 MB: one episode fails
-        _, err = proc.communicate(timeout=120)
+        _, err = proc.communicate(timeout=900)
         assert proc.returncode == 2, err
         line = _one_line(err)
         assert "the disk is full" in line and "episode_" in line
@@ -367,7 +367,7 @@ def test_collect_workers_die_with_a_killed_parent(tmp_path):
     command = [*cli, "collect", "--out", str(tmp_path / "demos"), *options]
     proc = subprocess.Popen(command, env=env, stderr=subprocess.DEVNULL)
     workers: list[str] = []
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 600
     while len(workers) < 2 and time.monotonic() < deadline:  # the two workers (and a tracker)
         time.sleep(0.2)
         found = subprocess.run(

@@ -36,17 +36,26 @@ def test_a_missing_policy_is_announced_before_it_is_trained(tmp_path, monkeypatc
     assert f"({config.steps} steps, about" in line and str(trained[0]) in line
 
 
+def _quiet_in_a_pipe(argv: list[str]) -> subprocess.CompletedProcess:
+    done = subprocess.run(
+        [sys.executable, "-m", "bimode_edu.cli", *argv], capture_output=True, text=True, check=True
+    )
+    for bar in ("\r", "tick/s", "step/s", "it/s", "demo/s"):
+        assert bar not in done.stderr, (argv[0], done.stderr[-300:])
+    return done
+
+
 def test_a_wiping_trial_writes_no_bar_into_a_pipe(tmp_path):
     """A log or a pipe gets the result line, not a progress bar's carriage returns."""
-    done = subprocess.run(
-        [sys.executable, "-m", "bimode_edu.cli", "wipe", "--speed", "1", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=True,
-    )
-    assert "\r" not in done.stderr and "tick/s" not in done.stderr, done.stderr[-300:]
+    done = _quiet_in_a_pipe(["wipe", "--speed", "1", "--out", str(tmp_path)])
     assert "3 strokes" in done.stdout
+
+
+def test_teleop_and_train_write_no_bar_into_a_pipe(small, tmp_path):
+    """(collect and reproduce: their own stop tests read their stderr the same way.)"""
+    _quiet_in_a_pipe(["teleop", "--quick", "--out", str(tmp_path / "teleop")])
+    argv = ["train", "--preset", "quick", "--steps", "20", "--dataset", str(small)]
+    _quiet_in_a_pipe([*argv, "--out", str(tmp_path / "train")])
 
 
 def test_two_collects_into_one_folder_take_turns(tmp_path):
@@ -73,3 +82,47 @@ def test_two_collects_into_one_folder_take_turns(tmp_path):
     manifest = json.loads((out / "manifest.json").read_text())
     assert len(manifest["episodes"]) == 9
     assert manifest["wall_s_this_run"] < 5.0, manifest["wall_s_this_run"]  # nothing left to do
+
+
+def _leverage_report(departure: dict[str, tuple[float, float]]) -> dict:
+    """A teacher-forced report whose departure (demonstrated, predicted) per speed command is
+    ``departure``; every other phase as demonstrated."""
+    commands = list(departure)
+
+    def phase(values: dict[str, tuple[float, float]]) -> dict:
+        return {
+            "by_command": {
+                c: {"demonstrated": d, "predicted": p, "ratio": p / d}
+                for c, (d, p) in values.items()
+            },
+            "leverage": 2.0,
+            "demonstrated_leverage": 2.0,
+        }
+
+    cruise = {c: (0.1 * (1 + i), 0.1 * (1 + i)) for i, c in enumerate(commands)}
+    press = {c: (0.3 * (1 + i), 0.3 * (1 + i)) for i, c in enumerate(commands)}
+    return {
+        "on": "training",
+        "chunk_fidelity": {
+            "by_speed": {c: {"ratio_0.5s": 1.0, "ratio_0.1s": 1.0} for c in commands},
+            "all": {"l1": 0.1},
+        },
+        "directive_leverage": {
+            "temporal": {"departure": phase(departure), "cruise": phase(cruise)},
+            "physical": {"press": phase(press), "stroke": phase(press)},
+        },
+    }
+
+
+def test_a_ratio_over_a_near_zero_demonstration_is_not_shown():
+    """The quick preset's standing start moves 0.0002 rad: predicted over it read -601."""
+    from bimode_edu.results import teacher_forced_markdown, teacher_forced_summary
+
+    report = _leverage_report({"0": (0.0002, -0.12), "0.5": (0.05, 0.06), "1": (0.2, 0.19)})
+    row = {"label": "Bi-MoDe", "preset": "cpu", "teacher_forced": teacher_forced_summary([report])}
+    text = teacher_forced_markdown([row])
+    line = next(x for x in text.splitlines() if x.startswith("| Bi-MoDe") and "1.20" in x)
+    assert line.split(" | ")[1] == "—" and "-600" not in text
+    assert "— (departure, speed 0): the demonstrated value is near zero" in text
+    quick = teacher_forced_markdown([{**row, "preset": "quick"}])
+    assert "Not shown for the quick preset" in quick and "1.20" not in quick

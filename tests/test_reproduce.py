@@ -130,7 +130,11 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
     assert [r["configuration"] for r in record["rows"]] == list(results.DISPLAY_NAMES)
     for row in record["rows"]:  # every configuration's directive response, from its unseen study
         assert set(row["response"]) == {"temporal", "physical"}, row["configuration"]
-    assert "## Directive response" in (folder / "table.md").read_text()
+    text = (folder / "table.md").read_text()
+    assert "## Directive response" in text
+    # an untrained policy's command leverage means nothing: no figures, a line saying why
+    leverage = text.split("## Command leverage")[1].split("\n## ")[0]
+    assert "Not shown for the quick preset" in leverage and "| Bi-MoDe |" not in leverage
     # A panel with nothing to draw says so in its title (quick policies rarely wipe).
     from bimode_edu.results_plots import plot_seed_spread
 
@@ -176,6 +180,8 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
 
 
 def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
+    from bimode_edu.stop_latency import BOUND_S, wait_for
+
     """SIGTERM during the train stage of a quick reproduction from an empty cache: one line, exit
     code 130, no traceback and no worker left behind; the same command then finishes the job."""
     import signal
@@ -188,16 +194,18 @@ def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
     command = [*cli, "reproduce", "--preset", "quick", "--out", str(tmp_path / "results")]
     proc = subprocess.Popen(command, env=env, stderr=subprocess.PIPE, text=True)
     policies = tmp_path / "cache" / "policies"
-    deadline = time.monotonic() + 120
-    while not list(policies.glob("*/checkpoint.pt")):  # a training has written a checkpoint
-        assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.05)
+    # A training has written a checkpoint: a condition, under a limit generous on a busy machine.
+    wait_for(lambda: any(policies.glob("*/checkpoint.pt")), proc, limit_s=900)
     proc.send_signal(signal.SIGTERM)
-    err = proc.communicate(timeout=60)[1]
+    start = time.monotonic()
+    err = proc.communicate(timeout=120)[1]
+    assert time.monotonic() - start < BOUND_S, err
     assert proc.returncode == 130, err
-    assert "Traceback" not in err, err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert "\r" not in err and "step/s" not in err  # no bar in a pipe
     last = err.strip().splitlines()[-1]
-    assert "interrupted" in last and "continue with: bimode-edu reproduce --preset quick" in last
+    assert "continue with: bimode-edu reproduce --preset quick" in last
+    assert "kept 9 of the 9 demonstrations in " in last, last  # collected by this run
     time.sleep(1)
     assert _processes_with(str(tmp_path / "cache")) == []  # no worker outlived its parent
     stopped = []  # what the rerun must say of each training the signal stopped midway
@@ -209,6 +217,9 @@ def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
                 f"{state['step']} / {state['config']['steps']}"
             )
     assert stopped, "the signal came when no training was midway"
+    steps = sorted(int(line.split(" from ")[1].split(" / ")[0]) for line in stopped)
+    at = ", ".join(map(str, steps))
+    assert f"{len(steps)} stopped at step{'s' * (len(steps) > 1)} {at} of " in last, last
     again = subprocess.run(command, env=env, capture_output=True, text=True)
     assert again.returncode == 0, again.stderr
     assert (tmp_path / "results" / "quick" / "table.json").is_file()
