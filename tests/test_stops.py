@@ -36,19 +36,23 @@ def _sleep(seconds: float, report=None) -> float:
     return seconds
 
 
-def _fill_disk(after: float, report=None) -> None:
+def _fill_disk(after: float, stamp: str, report=None) -> None:
+    """A job that fails as a full disk would, after ``after`` s, noting when (in ``stamp``)."""
     time.sleep(after)
+    Path(stamp).write_text(repr(time.time()))
     raise OSError(errno.ENOSPC, "No space left on device", "episode_003.hdf5")
 
 
-def test_the_first_failing_job_stops_the_others_at_once():
-    """A full disk in one worker ends the pool while the other's job has a minute left."""
-    jobs = [Job("long", _sleep, (60.0,)), Job("full", _fill_disk, (0.5,))]
+def test_the_first_failing_job_stops_the_others_at_once(tmp_path):
+    """A full disk in one worker ends the pool while the other's job has a minute left: the error
+    reaches the parent within the bound of the failure (not of the pool's start, which is
+    seconds of imports on a busy machine)."""
+    stamp = tmp_path / "failed-at"
+    jobs = [Job("long", _sleep, (60.0,)), Job("full", _fill_disk, (0.5, str(stamp)))]
     jobs.append(Job("then", _sleep, (9.0,)))
-    start = time.monotonic()
     with pytest.raises(OSError, match="No space left") as caught:
-        run_jobs(jobs, workers=2)
-    assert time.monotonic() - start < 0.5 + BOUND_S
+        run_jobs(jobs, workers=2, uses_torch=False)
+    assert time.time() - float(stamp.read_text()) < BOUND_S
     assert caught.value.errno == errno.ENOSPC and caught.value.filename == "episode_003.hdf5"
     assert any("in the worker running full" in note for note in caught.value.__notes__)
 
@@ -64,12 +68,14 @@ def test_pool_results_come_back_in_full_and_each_as_it_ends():
 def test_an_interrupt_swallowed_in_a_callback_still_stops_the_work(capsys):
     """Ctrl-C arriving in a ``__del__`` (where Python can only print "Exception ignored" and go
     on): no notice is printed, and the next check raises it."""
+    import threading
 
     class Dropped:
         def __del__(self) -> None:
-            os.kill(os.getpid(), signal.SIGINT)
-            for _ in range(1000):  # the handler runs here, inside __del__
-                sum(range(100))
+            signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+            deadline = time.monotonic() + 30
+            while not interrupts.stop_requested() and time.monotonic() < deadline:
+                pass  # the handler runs here, inside __del__, at the next bytecode
 
     with interrupts.handle_signals():
         Dropped()
