@@ -218,26 +218,40 @@ def _train(args: argparse.Namespace) -> int:
         f"{summary['latent_accuracy']['per_sample']}, per demonstration "
         f"{summary['latent_accuracy']['per_demonstration']}; wrote {path}"
     )
-    print(teacher_forced_line(summary["teacher_forced"]))
+    print(teacher_forced_line(summary["teacher_forced"], config.preset))
     return 0
 
 
-def teacher_forced_line(report: dict) -> str:
+def teacher_forced_line(report: dict, preset: str) -> str:
     """One line of :func:`~bimode_edu.fidelity.teacher_forced_report`: how chunks move and how
-    strongly the commands decide them."""
+    strongly the commands decide them (not for the quick preset, whose policies are untrained;
+    "—" for a ratio over a near-zero demonstration, as in the results' table)."""
+    import math
+
+    from .results import leverage_ratio
+
     f = report["chunk_fidelity"]["by_speed"]
-    lev = report["directive_leverage"]
-    dep = lev["temporal"]["departure"]["by_command"]
-    press = lev["physical"]["press"]["by_command"]
-    cruise = lev["temporal"]["cruise"]
-    return (
+    line = (
         f"teacher-forced on the {report['on']} demonstrations: chunk displacement over recorded at "
-        "0.5 s by speed level "
-        + ", ".join(f"{v}: {g['ratio_0.5s']:.2f}" for v, g in f.items())
+        "0.5 s by speed level " + ", ".join(f"{v}: {g['ratio_0.5s']:.2f}" for v, g in f.items())
+    )
+    if preset == "quick":
+        return line + " (the quick preset's command leverage means nothing: not shown)"
+    lev = report["directive_leverage"]
+    cruise = lev["temporal"]["cruise"]
+
+    def ratios(axis: str, kind: str) -> str:
+        values = {c: leverage_ratio(lev, axis, kind, c) for c in lev[axis][kind]["by_command"]}
+        return ", ".join(
+            f"{c}: {v:.2f}" if math.isfinite(v) else f"{c}: —" for c, v in values.items()
+        )
+
+    return (
+        line
         + "; departure by speed command "
-        + ", ".join(f"{c}: {e['ratio']:.2f}" for c, e in dep.items())
+        + ratios("temporal", "departure")
         + "; press by force command "
-        + ", ".join(f"{c}: {e['ratio']:.2f}" for c, e in press.items())
+        + ratios("physical", "press")
         + f"; cruise fast/slow {cruise['leverage']:.2f} (demonstrations "
         f"{cruise['demonstrated_leverage']:.2f})"
     )
@@ -471,7 +485,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         )
     print("; ".join(lines))
     print(response_line(result["response"]))
-    print(teacher_forced_line(result["teacher_forced"]))
+    print(teacher_forced_line(result["teacher_forced"], state["config"]["preset"]))
     print(f"wrote metrics.json, adherence.png, response.png to {out}/")
     return 0
 

@@ -313,7 +313,11 @@ def _worker_main(conn, parent: int, uses_torch: bool) -> None:
             except Exception:
                 conn.send(("error", key, RuntimeError(f"{type(err).__name__}: {err}"), remote))
             continue
-        conn.send(("result", key, result))
+        try:
+            conn.send(("result", key, result))
+        except Exception as err:  # a result that does not pickle: say so, not just die
+            message = f"the result of {key} cannot be sent back: {type(err).__name__}: {err}"
+            conn.send(("error", key, RuntimeError(message), ""))
 
 
 def die_with_parent(parent: int) -> None:

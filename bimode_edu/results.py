@@ -135,10 +135,12 @@ def teacher_forced_summary(reports: Sequence[dict]) -> dict:
         },
         "l1": spread([f["all"]["l1"] for f in fidelity]),
         "departure_ratio": {
-            c: spread([_ratio(x, "temporal", "departure", c) for x in leverage]) for c in commands
+            c: spread([leverage_ratio(x, "temporal", "departure", c) for x in leverage])
+            for c in commands
         },
         "press_ratio": {
-            c: spread([_ratio(x, "physical", "press", c) for x in leverage]) for c in commands
+            c: spread([leverage_ratio(x, "physical", "press", c) for x in leverage])
+            for c in commands
         },
         "cruise_leverage": spread([x["temporal"]["cruise"]["leverage"] for x in leverage]),
         "cruise_demonstrated_leverage": leverage[0]["temporal"]["cruise"]["demonstrated_leverage"],
@@ -157,7 +159,7 @@ def teacher_forced_summary(reports: Sequence[dict]) -> dict:
 NEAR_ZERO_FRACTION = 0.02
 
 
-def _ratio(leverage: dict, axis: str, kind: str, command: str) -> float:
+def leverage_ratio(leverage: dict, axis: str, kind: str, command: str) -> float:
     """Predicted over demonstrated of one command in one phase, NaN where the demonstrated value
     is near zero (:data:`NEAR_ZERO_FRACTION`): then the ratio is noise over noise."""
     scale = max(

@@ -126,3 +126,13 @@ def test_a_ratio_over_a_near_zero_demonstration_is_not_shown():
     assert "— (departure, speed 0): the demonstrated value is near zero" in text
     quick = teacher_forced_markdown([{**row, "preset": "quick"}])
     assert "Not shown for the quick preset" in quick and "1.20" not in quick
+
+
+def test_the_train_line_shows_no_leverage_it_cannot_mean():
+    from bimode_edu.cli import teacher_forced_line
+
+    report = _leverage_report({"0": (0.0002, -0.12), "0.5": (0.05, 0.06), "1": (0.2, 0.19)})
+    line = teacher_forced_line(report, "cpu")
+    assert "departure by speed command 0: —, 0.5: 1.20, 1: 0.95" in line
+    quick = teacher_forced_line(report, "quick")
+    assert "departure" not in quick and "not shown" in quick

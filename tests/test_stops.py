@@ -228,8 +228,8 @@ def test_a_worker_that_dies_is_named_and_stops_the_pool():
     jobs = [Job("crash", _crash), Job("long", _sleep, (60.0,))]
     start = time.monotonic()
     with pytest.raises(RuntimeError, match="the worker running crash died"):
-        run_jobs(jobs, workers=2)
-    assert time.monotonic() - start < BOUND_S + 5
+        run_jobs(jobs, workers=2, uses_torch=False)
+    assert time.monotonic() - start < 30.0  # not waiting for the other job's minute
 
 
 def test_ctrl_c_while_importing_ends_in_one_line_and_a_real_import_error_does_not(
@@ -254,3 +254,12 @@ def test_ctrl_c_while_importing_ends_in_one_line_and_a_real_import_error_does_no
     monkeypatch.setattr(cli, "build_parser", broken_import)
     with pytest.raises(ImportError, match="no module named"):
         main(["wipe"])
+
+
+def _unpicklable(report=None):
+    return lambda: None  # a lambda does not pickle
+
+
+def test_a_result_that_cannot_be_sent_back_is_an_error_not_a_dead_worker():
+    with pytest.raises(RuntimeError, match="the result of lam cannot be sent back"):
+        run_jobs([Job("lam", _unpicklable), Job("other", _sleep, (0.1,))], workers=2)
