@@ -77,11 +77,17 @@ def test_an_interrupt_swallowed_in_a_callback_still_stops_the_work(capsys):
             while not interrupts.stop_requested() and time.monotonic() < deadline:
                 pass  # the handler runs here, inside __del__, at the next bytecode
 
-    with interrupts.handle_signals():
-        Dropped()
-        assert interrupts.stop_requested()
-        with pytest.raises(KeyboardInterrupt):
-            interrupts.check()
+    # As a terminal starts a command: SIGINT heard (a test run started with `&` ignores it, and
+    # handle_signals rightly keeps it so).
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with interrupts.handle_signals():
+            Dropped()
+            assert interrupts.stop_requested()
+            with pytest.raises(KeyboardInterrupt):
+                interrupts.check()
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert "Exception ignored" not in capsys.readouterr().err
     interrupts.reset()
 
