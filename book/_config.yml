@@ -41,6 +41,7 @@ sphinx:
   local_extensions:
     offline: _ext
     kernels: _ext
+    cell_timing: _ext
   config:
     html_show_copyright: false
     html_show_sphinx: false

@@ -76,6 +76,74 @@ def test_book_kernels_run_over_ipc_and_are_not_interrupted_at_shutdown():
     assert sent == [False]
 
 
+def _extension(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "book" / "_ext" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_stalled_cell_is_named_with_the_kernels_stack_and_the_notebook_summarised(capfd):
+    import nbformat
+
+    timing = _extension("cell_timing")
+    cell = nbformat.v4.new_code_cell
+    nb = nbformat.v4.new_notebook(
+        cells=[
+            cell("x = 1"),
+            nbformat.v4.new_markdown_cell("text"),
+            cell("import time\ndef held_up():\n    time.sleep(4)\nheld_up()"),
+            cell("print(sorted(k for k in globals() if not k.startswith('_')))"),
+        ]
+    )
+    client = timing.TimedNotebookClient(nb, timeout=120, kernel_name="python3")
+    client.stall_s = 2.0
+    client.execute()
+    err = capfd.readouterr().err
+    assert "cell timing: cell 2 has run 2 s; the kernel's stacks" in err, err
+    assert "in held_up" in err  # the kernel's own stack, from faulthandler
+    summary = re.search(
+        r"cell timing: kernel start [\d.]+ s; 3 code cells in ([\d.]+) s, "
+        r"slowest cell 2 ([\d.]+) s.*; shutdown [\d.]+ s",
+        err,
+    )
+    assert summary and float(summary.group(2)) >= 4.0, err
+    # The dump's registration binds no names in the notebook's namespace.
+    names = nb.cells[3].outputs[0]["text"]
+    assert "faulthandler" not in names and "signal" not in names and "held_up" in names
+
+
+def test_the_stall_report_signals_only_a_process_that_handles_sigusr1():
+    import subprocess
+    import sys
+
+    timing = _extension("cell_timing")
+    plain = subprocess.Popen(["sleep", "30"])
+    handled = subprocess.Popen(
+        [sys.executable, "-c", f"{timing.REGISTER_DUMP}; print(flush=True); input()"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+    )
+    try:
+        handled.stdout.readline()  # registered
+        assert not timing.handles_sigusr1(plain.pid)
+        assert timing.handles_sigusr1(handled.pid)
+        assert not timing.handles_sigusr1(2**22 + 1)  # no such process
+    finally:
+        plain.kill()
+        handled.kill()
+        plain.wait()
+        handled.wait()
+
+
+def test_the_book_loads_its_extensions():
+    config = yaml.safe_load((ROOT / "book" / "_config.yml").read_text())
+    extensions = config["sphinx"]["local_extensions"]
+    assert set(extensions) == {"offline", "kernels", "cell_timing"}
+    for name in extensions:
+        assert callable(_extension(name).setup)
+
+
 EXECUTED = ROOT / "book" / "_build" / "jupyter_execute" / "notebooks"
 
 
