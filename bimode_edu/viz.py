@@ -2,16 +2,20 @@
 
 Every visible geom of the model becomes a meshcat object placed in world coordinates from
 ``geom_xpos``/``geom_xmat``, so whatever the MJCF holds is what the viewer shows. No GL is needed:
-meshcat draws in the browser. ``Visualizer()`` starts a local server on localhost (offline).
+meshcat draws in the browser, served by a local meshcat server on localhost (offline), which
+:func:`start_server` starts so that it ends with the process that started it.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import html
 import io
 import itertools
 import os
+import subprocess
+import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -30,6 +34,49 @@ _ROOT = "/bimode"
 VISIBLE_GROUPS = (0, 1, 2)
 #: Camera position (m) in meshcat's y-up camera frame: in front, to the side and above the pair.
 DEFAULT_CAMERA = (0.55, 0.4, 0.45)
+
+#: The meshcat server's program. ``Visualizer()`` would start it in a session of its own (so that
+#: interrupting a cell does not stop it) and nothing ends it when its kernel is killed: killed
+#: kernels (a JupyterLab shutdown, a test's) left servers holding ports 6000+/7000+ for good. On
+#: Linux it asks the kernel to send it SIGTERM when the kernel ends (``PR_SET_PDEATHSIG``), and
+#: leaves at once if the kernel had already gone; elsewhere it runs as meshcat's own would.
+_SERVE = """
+import os, runpy, signal, sys
+parent = int(sys.argv.pop(1))
+try:
+    import ctypes
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+except (OSError, AttributeError):
+    pass
+if os.getppid() != parent:
+    sys.exit(0)
+runpy.run_module("meshcat.servers.zmqserver", run_name="__main__", alter_sys=True)
+"""
+
+
+def start_server() -> tuple[subprocess.Popen, str]:
+    """Start a meshcat server that ends with this process; return it and its ZMQ address."""
+    proc = subprocess.Popen(
+        [sys.executable, "-u", "-c", _SERVE, str(os.getpid())],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,  # its "Port ... in use" and websocket lines; never read
+        start_new_session=True,  # an interrupted cell does not stop it
+    )
+    for raw in proc.stdout:
+        line = raw.decode("utf-8", "replace").strip()
+        if line.startswith("zmq_url="):
+            atexit.register(stop_server, proc)
+            return proc, line.partition("=")[2]
+    proc.wait()
+    raise RuntimeError(f"the meshcat server exited (code {proc.returncode}) before it listened")
+
+
+def stop_server(proc: subprocess.Popen) -> None:
+    """End a server from :func:`start_server` (a no-op when it has ended)."""
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
 
 
 def _colour(rgba: np.ndarray) -> int:
@@ -69,9 +116,11 @@ class MeshcatScene:
     ) -> None:
         self.model = model
         self._data = mujoco.MjData(model)
+        self._server: subprocess.Popen | None = None
         if vis is None:
+            self._server, zmq_url = start_server()
             with contextlib.redirect_stdout(io.StringIO()):  # it prints its URL; url() gives it
-                vis = meshcat.Visualizer()
+                vis = meshcat.Visualizer(zmq_url=zmq_url)
         self.vis = vis
         self.vis[_ROOT].delete()
         # The camera orbits the origin: move the scene so that ``center`` (m, world) sits there.
@@ -202,11 +251,8 @@ class MeshcatScene:
 
     def close(self) -> None:
         """Stop the local meshcat server, if this scene started it."""
-        window = getattr(self.vis, "window", None)
-        proc = getattr(window, "server_proc", None)
-        if proc is not None:
-            proc.kill()
-            proc.wait()
+        if self._server is not None:
+            stop_server(self._server)
 
 
 def recording_scene(recording, model: mujoco.MjModel, env: int = 0, **kwargs) -> MeshcatScene:

@@ -308,6 +308,26 @@ def jupyterlab(tmp_path):
         except subprocess.TimeoutExpired:
             proc.kill()
         log.close()
+    # Nothing the lab started (its kernel, the kernel's meshcat server) outlives it.
+    deadline = time.monotonic() + 120
+    while (left := _started_with(env["JUPYTER_CONFIG_DIR"])) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not left, f"still running after JupyterLab ended: {left}"
+
+
+def _started_with(config_dir: str) -> list[str]:
+    """Live processes (not zombies) whose environment names this JUPYTER_CONFIG_DIR (Linux)."""
+    found = []
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            environ = (proc / "environ").read_bytes().split(b"\0")
+            state = (proc / "stat").read_text().rsplit(")", 1)[1].split()[0]
+            cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()[:120]
+        except OSError:
+            continue
+        if state != "Z" and f"JUPYTER_CONFIG_DIR={config_dir}".encode() in environ:
+            found.append(f"{proc.name}: {cmdline}")
+    return found
 
 
 def _status_text(pg) -> str:

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from bimode_edu import viz
 from bimode_edu.robot import load_model
 from bimode_edu.viz import MeshcatScene
 
@@ -111,3 +117,50 @@ def test_wiping_explorer_sliders_rerun_the_demonstration():
         w.close()
     with pytest.raises(ValueError, match="view = 'web'"):
         WipingExplorer(view="web")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has ended
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="the server's parent-death signal is Linux's")
+def test_a_killed_kernels_meshcat_server_ends_with_it():
+    """A kernel killed outright (JupyterLab's shutdown, a test's) takes its viewer server along:
+    meshcat's own start leaves it running, holding its ports, for good."""
+    code = (
+        "from bimode_edu.robot import load_model\n"
+        "from bimode_edu.viz import MeshcatScene\n"
+        "scene = MeshcatScene(load_model())\n"
+        "print(scene._server.pid, flush=True)\n"
+        "import time; time.sleep(600)\n"
+    )
+    kernel = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        server = int(kernel.stdout.readline())
+        assert _alive(server)
+    finally:
+        kernel.kill()
+        kernel.wait()
+    deadline = time.monotonic() + 60
+    while _alive(server) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(server), f"meshcat server {server} outlived its killed kernel"
+
+
+def test_a_server_that_does_not_start_is_a_clear_error(monkeypatch):
+    monkeypatch.setattr(viz, "_SERVE", "import sys; sys.exit(3)")
+    with pytest.raises(RuntimeError, match=r"meshcat server exited \(code 3\) before it listened"):
+        viz.start_server()
+
+
+def test_closing_a_scene_stops_its_server():
+    s = MeshcatScene(load_model())
+    proc = s._server
+    assert proc.poll() is None
+    s.close()
+    assert proc.poll() is not None
+    s.close()  # twice is harmless
