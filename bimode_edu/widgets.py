@@ -1,23 +1,33 @@
-"""ipywidgets controls that re-run a simulation and redraw (thin callbacks; the library works)."""
+"""ipywidgets controls that re-run a simulation and redraw (thin callbacks; the library works).
+
+Every redraw sets a widget's *value* (the figure as PNG bytes in an ``Image``, the 3-D view as
+HTML); none captures output in a ``widgets.Output``. A notebook runner (nbclient: nbmake, the
+book's build) stands in for an Output widget's frontend and answers each capture with a message
+on the kernel's shell socket while it waits on that socket for the cell's reply; when the reply
+has just arrived, that send swallows its wake-up and the runner sleeps until the cell's timeout
+(jupyter/nbclient#312). Values need no answer, so a cell ends when the kernel is done.
+"""
 
 from __future__ import annotations
 
+import io
 import time
 
 import ipywidgets as widgets
 import matplotlib.pyplot as plt
-from IPython.display import display
 
 from .teleop import TeleopRun, press
 from .teleop_plots import plot_force_balance
 
 
-def show_figure(output: widgets.Output, fig) -> None:
-    """Replace ``output``'s content with a matplotlib figure (and free the figure)."""
-    output.clear_output(wait=True)
-    with output:
-        display(fig)
-    plt.close(fig)
+def figure_png(fig) -> bytes:
+    """A matplotlib figure as PNG bytes, drawn as the inline backend draws it; frees the figure."""
+    buffer = io.BytesIO()
+    try:
+        fig.savefig(buffer, format="png", bbox_inches="tight")
+    finally:
+        plt.close(fig)
+    return buffer.getvalue()
 
 
 class PushExplorer(widgets.VBox):
@@ -38,10 +48,10 @@ class PushExplorer(widgets.VBox):
             readout_format=".1f",
         )
         self.status = widgets.HTML()
-        self.output = widgets.Output()
+        self.figure = widgets.Image(format="png")
         self.last_run: TeleopRun | None = None
         self.runs = 0
-        super().__init__([self.slider, self.status, self.output])
+        super().__init__([self.slider, self.status, self.figure])
         self.slider.observe(self._on_change, names="value")
         self.refresh()
 
@@ -61,7 +71,7 @@ class PushExplorer(widgets.VBox):
             f"Joint3 {j3:.2f} Nm; RMS(&tau;<sub>l</sub>+&tau;<sub>f</sub>) / RMS(J<sup>T</sup>F) "
             f"&le; {bal:.3f}; simulated {self.duration:.0f} s in {wall:.2f} s"
         )
-        show_figure(self.output, plot_force_balance(run))
+        self.figure.value = figure_png(plot_force_balance(run))
 
 
 class _DirectiveSliders(widgets.VBox):
@@ -98,12 +108,12 @@ class _DirectiveSliders(widgets.VBox):
         for w in (self.speed, self.force):
             w.style.description_width = "initial"
         self.status = widgets.HTML()
-        self.plot = widgets.Output()
-        self.scene_output = widgets.Output()
+        self.plot = widgets.Image(format="png")
+        self.scene_view = widgets.HTML()  # the live viewer's iframe, or the static page's
         self.runs = 0
         self._scene = None
         controls = widgets.HBox([self.speed, self.force, self.seed])
-        super().__init__([controls, self.status, self.plot, self.scene_output])
+        super().__init__([controls, self.status, self.plot, self.scene_view])
         for w in (self.speed, self.force, self.seed):
             w.observe(self._on_change, names="value")
         self.refresh()
@@ -123,19 +133,16 @@ class _DirectiveSliders(widgets.VBox):
         )
         self.runs += 1
         self.status.value = status
-        show_figure(self.plot, fig)
+        self.plot.value = figure_png(fig)
         if self.view is None:
             return
         if self._scene is None:
             self._scene = WipingScene()
             if self.view == "live":
-                with self.scene_output:
-                    display(self._scene.live())
+                self.scene_view.value = self._scene.live().data
         self._scene.show_episode(record)
         if self.view == "static":
-            self.scene_output.clear_output(wait=True)
-            with self.scene_output:
-                display(self._scene.embed())
+            self.scene_view.value = self._scene.embed().data
 
     def close(self) -> None:
         """Close the widget and stop its meshcat server."""

@@ -382,6 +382,9 @@ def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
     before_value, before_status = readout.inner_text(), _status_text(page)
     assert before_value == "1.00"  # the notebook's last cell set it from code
     before_plot = cell.locator("img").last.get_attribute("src")
+    # The live 3-D view: the kernel's meshcat viewer in an iframe inside the explorer.
+    viewer = cell.locator(".widget-html-content iframe")
+    assert viewer.count() == 1 and "/static/" in viewer.get_attribute("src")
     _shot(cell, "lab_before")
 
     # Drag the handle to the track's first quarter and release, as a hand would.
