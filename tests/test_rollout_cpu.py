@@ -42,14 +42,25 @@ def grid():
     return summarise_rollouts(rollout_grid(policy, seeds=range(5), fps=0))
 
 
+#: How far the same 45 rollouts move on another CPU (s, Nm): torch picks other kernels (AVX-512,
+#: AVX2, generic; another GEMM blocking), and the closed loop grows their rounding into contact
+#: onsets and stroke times. Measured on one machine, four arithmetics of torch against the
+#: published run (made on another): per trial at most 0.127 s and 0.0055 Nm, per level mean
+#: 0.038 s and 0.0011 Nm, stroke counts never; the thread count changes no bit. The bounds are
+#: about three times those; a level mean off by more is a change, not a CPU.
+TRIAL_TOLERANCE = {"temporal": 0.4, "physical": 0.015}
+LEVEL_TOLERANCE = {"temporal": 0.12, "physical": 0.0035}
+
+
 @pytest.mark.skipif(
     CHECKPOINT != _published_bimode(), reason="a checkpoint of its own has no published evaluation"
 )
 def test_the_published_evaluation_is_what_these_rollouts_measure(grid):
     """The evaluation published beside the policy (which the notebooks and ``reproduce`` read
-    instead of rolling out again) holds these very rollouts: the same 45 trials, the same stroke
-    counts, features within float noise. A change to the simulation or the rollout that moves
-    them fails here until ``reproduce`` publishes a new run."""
+    instead of rolling out again) holds these rollouts: the same 45 trials and stroke counts,
+    each feature within another CPU's rounding (:data:`TRIAL_TOLERANCE`) and each level's mean
+    within :data:`LEVEL_TOLERANCE`. A change to the simulation or the rollout that moves them
+    fails here until ``reproduce`` publishes a new run."""
     from bimode_edu.collect import ensure_dataset
     from bimode_edu.evaluation import evaluation_path
     from bimode_edu.policy import find_published_evaluation
@@ -60,15 +71,21 @@ def test_the_published_evaluation_is_what_these_rollouts_measure(grid):
     assert published is not None, f"no published evaluation {path.name}"
     rows = {(r["y_temp"], r["y_phys"], r["seed"]): r for r in published["rows"]}
     assert len(rows) == len(grid["rows"]) == 45
+    shifts = {("temporal", v): [] for v in LEVELS} | {("physical", v): [] for v in LEVELS}
     for ours in grid["rows"]:
         trial = (ours["y_temp"], ours["y_phys"], ours["seed"])
         theirs = rows[trial]
         assert ours["strokes"] == theirs["strokes"], trial
-        for feature, tol in (("temporal", 0.02), ("physical", 0.005)):  # s, Nm
+        for feature, level in (("temporal", ours["y_temp"]), ("physical", ours["y_phys"])):
             if theirs[feature] is None or ours[feature] != ours[feature]:  # no three strokes
                 assert theirs[feature] is None or theirs[feature] != theirs[feature], trial
                 continue
-            assert abs(ours[feature] - theirs[feature]) <= tol, (trial, feature, ours, theirs)
+            shift = ours[feature] - theirs[feature]
+            assert abs(shift) <= TRIAL_TOLERANCE[feature], (trial, feature, ours, theirs)
+            shifts[feature, level].append(shift)
+    for (feature, level), values in shifts.items():
+        mean = sum(values) / max(len(values), 1)
+        assert abs(mean) <= LEVEL_TOLERANCE[feature], (feature, level, mean, values)
 
 
 def test_the_cpu_policy_completes_three_strokes_in_nine_of_ten_rollouts(grid):
