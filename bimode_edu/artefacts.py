@@ -18,8 +18,9 @@ CACHE_ENV = "BIMODE_EDU_CACHE"
 
 #: One HDF5 file per demonstration (:mod:`~bimode_edu.storage`).
 EPISODE_FORMAT = "bimode-edu-episode/1"
-#: A collected dataset's ``manifest.json`` (:mod:`~bimode_edu.collect`).
-DATASET_FORMAT = "bimode-edu-dataset/1"
+#: A collected dataset's ``manifest.json`` (:mod:`~bimode_edu.collect`); 2: collected with
+#: :mod:`~bimode_edu.repeatable`'s arithmetic, the same bytes on every x86-64 CPU.
+DATASET_FORMAT = "bimode-edu-dataset/2"
 #: A training checkpoint (:mod:`~bimode_edu.train`); 4: the decoder stream starts from its queries.
 CHECKPOINT_FORMAT = "bimode-edu-policy/4"
 #: A published policy: ``model.safetensors`` (weights only) + ``config.json`` (everything else a

@@ -34,6 +34,7 @@ from .directives import LEVELS, N_CONDITIONS, conditions
 from .files import check_output_dir, file_lock, provenance, sha256_file, write_json
 from .interrupts import keeping
 from .pool import Job, run_jobs
+from .repeatable import libraries
 from .settings import about, announce, bar_disable
 
 #: Bytes an episode file takes per sample (gzip'd float64; 121-125 measured on the
@@ -307,6 +308,7 @@ def _manifest(plan: CollectPlan, key: str, chash: str, entries: list[dict], star
         **asdict(plan),
         "levels": list(LEVELS),
         "rate_hz": sampling_rate(BilateralConfig().dt),  # the episodes' controller
+        "libraries": libraries(),  # what the numbers depend on besides this package's code
         "episodes": entries,
         "total_bytes": sum(e["bytes"] for e in entries),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),

@@ -20,9 +20,10 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -86,9 +87,25 @@ class Demonstrations:
     root: Path
     manifest: dict
     episodes: list[EpisodeData]
+    _digest: str | None = field(default=None, init=False, repr=False, compare=False)
 
     def __len__(self) -> int:
         return len(self.episodes)
+
+    @property
+    def digest(self) -> str:
+        """SHA-256 of what was recorded: each episode's directives, seed, time and both arms'
+        (T, 15) channels, in order. The dataset key names the recipe; this names the numbers it
+        produced (a file's own SHA-256 also covers its compression, which depends on the zlib
+        of the h5py that wrote it)."""
+        if self._digest is None:
+            h = hashlib.sha256()
+            for e in self.episodes:
+                h.update(json.dumps([e.y_temp, e.y_phys, e.seed]).encode())
+                for a in (e.time, e.follower, e.leader):
+                    h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+            self._digest = h.hexdigest()
+        return self._digest
 
     @property
     def labels(self) -> np.ndarray:

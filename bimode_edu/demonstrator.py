@@ -26,6 +26,7 @@ tell the moment to go on; notebook 06 shows the stall this caused.)
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import mujoco
@@ -159,7 +160,7 @@ def press_wander(seed: int, t: np.ndarray) -> np.ndarray:
     length (nor on its directives)."""
     rng = np.random.default_rng([int(seed), 0x0A11])
     dt, n = 0.01, 6001
-    a = np.exp(-dt / FORCE_WANDER_TAU)
+    a = math.exp(-dt / FORCE_WANDER_TAU)  # not np.exp: its SIMD loop rounds per CPU
     noise = rng.standard_normal(n)
     path = np.empty(n)
     path[0] = noise[0]  # start in the stationary distribution
@@ -177,7 +178,8 @@ def sweep_profile(t: np.ndarray, duration: float, ramp: float = REVERSAL):
     v = 1.0 / (duration - ta)  # cruise speed of a unit displacement
 
     def rise(x):  # integral of the smooth step from 0 to x, and the step itself
-        return x**3 - x**4 / 2, 3 * x**2 - 2 * x**3
+        x2 = x * x  # products, not x**3: np.power's SIMD loop rounds per CPU
+        return x2 * x - x2 * x2 / 2, 3 * x2 - 2 * x2 * x
 
     up, down = t < ta, t > duration - ta
     s = v * (ta / 2 + t - ta)
@@ -192,7 +194,8 @@ def sweep_profile(t: np.ndarray, duration: float, ramp: float = REVERSAL):
 def _min_jerk(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Minimum-jerk blend s(x) = 10x^3 - 15x^4 + 6x^5 on [0, 1] (clamped) and ds/dx."""
     x = np.clip(x, 0.0, 1.0)
-    return x**3 * (10 - 15 * x + 6 * x**2), 30 * x**2 * (1 - x) ** 2
+    x2 = x * x  # products, not x**3: np.power's SIMD loop rounds per CPU
+    return x2 * x * (10 - 15 * x + 6 * x2), 30 * x2 * (1 - x) ** 2
 
 
 @dataclass(frozen=True)

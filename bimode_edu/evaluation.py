@@ -51,9 +51,17 @@ RESPONSE_LEVELS = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: Rollout start-pose draws on which execution options and training changes are chosen; the
 #: evaluation reports on draws 0 .. seeds - 1 and never chooses on them.
 SELECTION_SEEDS = tuple(range(100, 105))
-#: Relative tolerance when a checkpoint's normalisation is compared with one refitted on the
-#: dataset (float32 round trips stay far inside it; another dataset does not).
+#: A checkpoint's normalisation against the one refitted on this machine's demonstrations,
+#: float32 round trips only: below this (relative), nothing differs but the storage.
 NORMALIZER_RTOL = 1e-6
+#: The farthest a checkpoint's normalisation may lie from the one refitted on the demonstrations
+#: here, in standard deviations of each dimension (|mean - mean'| / std, |std - std'| / std), for
+#: them to count as the same demonstrations rounded differently. Measured on the 45 (engineering
+#: notes, "The demonstrations on every CPU"): other CPUs' BLAS kernels, before repeatable.py,
+#: moved it by up to 5.6e-4 std, and a one-ulp change of one constant of the simulation (the gravity
+#: model, the start pose, the controller's matrix) by up to 8.4e-4 std; another collection seed
+#: moves it by 0.19 std. The bound lies 6x above the largest rounding seen, 38x below another seed.
+ROUNDING_BOUND_STD = 5e-3
 #: How closely reference.json must agree with the lines refitted from the episodes.
 REFERENCE_ATOL = 1e-9
 
@@ -125,9 +133,15 @@ def dataset_reference(demos: Demonstrations) -> dict[str, Line]:
     return lines
 
 
-def check_checkpoint_matches(state: dict, demos: Demonstrations, name: object = "checkpoint"):
+def check_checkpoint_matches(
+    state: dict, demos: Demonstrations, name: object = "checkpoint"
+) -> str | None:
     """Refuse a checkpoint trained on another dataset: its dataset key, and its normalisation
-    statistics refitted on its own training episodes of ``demos``, must both agree."""
+    statistics refitted on its own training episodes of ``demos``, must both agree.
+
+    Returns None when ``demos`` holds the very numbers the checkpoint was trained on; else (the
+    same recipe, collected where it rounds differently: :data:`ROUNDING_BOUND_STD`) one line
+    that says so, for the caller to print once."""
     key = demos.manifest.get("dataset_key")
     if state.get("dataset_key") != key:
         raise ValueError(
@@ -141,19 +155,51 @@ def check_checkpoint_matches(state: dict, demos: Demonstrations, name: object = 
             f"{name}: its training episodes {train_idx[:3]}... are not episodes of "
             f"{demos.root} ({len(demos)} episodes)"
         )
+    same_numbers = state.get("dataset_digest") == demos.digest
     eps = [at_policy_rate(demos.episodes[i]) for i in train_idx]
     refit = Normalizer.fit([e[1] for e in eps], [e[2] for e in eps]).to_dict()
     saved = state["normalizer"]
+    worst, where, exact = 0.0, None, True
     for field, values in refit.items():
-        got = np.asarray(saved[field], dtype=float)
-        bad = ~np.isclose(got, values, rtol=NORMALIZER_RTOL, atol=0)
-        if bad.any():
-            d = int(np.argmax(bad))
-            raise ValueError(
-                f"{name}: normalisation {field}[{d}] = {got[d]:.6g}, but the "
-                f"dataset's training episodes give {values[d]:.6g}; the checkpoint's "
-                "statistics do not match this dataset"
-            )
+        got, want = np.asarray(saved[field], dtype=float), np.asarray(values, dtype=float)
+        std = np.asarray(saved[field.replace("_mean", "_std")], dtype=float)
+        exact &= bool(np.isclose(got, want, rtol=NORMALIZER_RTOL, atol=0).all())
+        apart = np.abs(got - want) / std
+        d = int(np.argmax(apart))
+        if apart[d] > worst:
+            worst, where = float(apart[d]), (field, d, got[d], want[d])
+    if exact and (same_numbers or state.get("dataset_digest") is None):
+        return None  # its own numbers (or a checkpoint from before the digest, on them)
+    libraries = _libraries_apart(state.get("dataset_libraries"), demos.manifest.get("libraries"))
+    if same_numbers or worst > ROUNDING_BOUND_STD:
+        field, d, got, want = where
+        why = (
+            "the very demonstrations it records: the checkpoint was altered"
+            if same_numbers
+            else f"{worst:.2g} std apart, more than rounding on another machine moves it: "
+            f"{ROUNDING_BOUND_STD:g}{libraries}"
+        )
+        raise ValueError(
+            f"{name}: normalisation {field}[{d}] = {got:.6g}, but the dataset's training "
+            f"episodes give {want:.6g} ({why}); the checkpoint's statistics do not match this "
+            "dataset. Evaluate it against the demonstrations it was trained on, or train a "
+            "policy on these (bimode-edu train; reproduce --retrain)"
+        )
+    return (
+        f"note: the demonstrations in {demos.root} differ from those {name} was trained on "
+        f"in the last digits (normalisation {worst:.1g} std apart, within the rounding bound "
+        f"{ROUNDING_BOUND_STD:g}{libraries}): results here may differ from the published "
+        "ones by rounding"
+    )
+
+
+def _libraries_apart(theirs: dict | None, ours: dict | None) -> str:
+    """``"; collected with mujoco 4.2.0, here 4.3.0"`` for what differs between the libraries
+    two datasets were collected with (empty when the same, or unknown)."""
+    if not theirs or not ours:
+        return ""
+    apart = [f"{k} {theirs[k]}, here {ours.get(k)}" for k in theirs if theirs[k] != ours.get(k)]
+    return f"; collected with {', '.join(apart)}" if apart else ""
 
 
 def find_dataset(state: dict, name: object = "checkpoint") -> Path:

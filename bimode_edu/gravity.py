@@ -18,6 +18,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from .repeatable import lstsq, matmul
 from .robot import N_JOINTS, ArmIndex, joint_limits, set_arm_pose
 
 #: Which of the five joints are the parallel pitch joints whose angles add up (Joint2..Joint4).
@@ -55,9 +56,8 @@ class GravityModel:
             torques[k] = data.qfrc_bias[index.dof]
         probe = cls(np.zeros((2, 2 * len(PITCH_JOINTS), N_JOINTS)))
         basis = probe.basis(poses)  # (K, 2, 2P)
-        weights = np.stack(
-            [np.linalg.lstsq(basis[:, a], torques[:, a], rcond=None)[0] for a in range(2)]
-        )
+        # Not np.linalg.lstsq: LAPACK rounds per CPU, and these weights enter every RFOB tick.
+        weights = np.stack([lstsq(basis[:, a], torques[:, a]) for a in range(2)])
         fitted = cls(weights)
         residual = np.abs(fitted(poses) - torques).max()
         if residual > _FIT_TOLERANCE:
@@ -70,11 +70,11 @@ class GravityModel:
 
     def basis(self, q: np.ndarray) -> np.ndarray:
         """Regressor features [cos(phi), sin(phi)], shaped (..., 2, 2P)."""
-        return np.cos(q @ self._angle_map + self._phase)
+        return np.cos(matmul(q, self._angle_map) + self._phase)
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
         """Holding torque (Nm), shaped like ``q`` (..., 2, 5)."""
-        return (self.basis(q)[..., None, :] @ self.weights)[..., 0, :]
+        return matmul(self.basis(q)[..., None, :], self.weights)[..., 0, :]
 
     def evaluator(self, n_envs: int) -> GravityEvaluator:
         """A preallocated evaluator for the 1 kHz loop (two small matrix products)."""

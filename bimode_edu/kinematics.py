@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from .repeatable import matmul, norm, solve
 from .robot import N_JOINTS, ArmIndex, joint_limits, set_arm_pose
 
 
@@ -48,11 +49,12 @@ def solve_ik(
         if pitch is not None:
             err = np.append(err, pitch - q_both[arm, 1:4].sum())
             jac = np.vstack([jac, [0.0, 1.0, 1.0, 1.0]])
-        if np.linalg.norm(err) < tol:
+        if norm(err) < tol:
             return q_both[arm].copy()
-        step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(len(err)), err)
+        # Not np.linalg: LAPACK's kernels round per CPU, and every demonstration starts here.
+        step = matmul(jac.T, solve(matmul(jac, jac.T) + 1e-6 * np.eye(len(err)), err))
         q_both[arm, :4] = np.clip(q_both[arm, :4] + step, limits[:4, 0], limits[:4, 1])
     raise ValueError(
         f"target {np.round(target, 4).tolist()} m (pitch {pitch}) is out of reach within the "
-        f"joint limits: residual {np.linalg.norm(err):.2e} after {max_iter} iterations"
+        f"joint limits: residual {norm(err):.2e} after {max_iter} iterations"
     )

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .directives import AXES, N_STROKES
+from .repeatable import line_fit
 
 #: Hysteresis of the crossing detector, as a fraction of the swing's half-range.
 HYSTERESIS = 0.25
@@ -246,7 +247,7 @@ def fit_line(levels: np.ndarray, features: np.ndarray) -> Line:
     means = np.array([y[ok & (x == v)].mean() if np.any(ok & (x == v)) else np.nan for v in groups])
     if not np.isfinite(means).all():
         raise ValueError(f"no valid trial at level(s) {groups[~np.isfinite(means)].tolist()}")
-    slope, intercept = np.polyfit(groups, means, 1)
+    slope, intercept = line_fit(groups, means)  # not np.polyfit: LAPACK rounds per CPU
     return Line(
         slope=float(slope),
         intercept=float(intercept),

@@ -29,12 +29,12 @@ import mujoco
 import numpy as np
 import torch
 from safetensors import safe_open
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file, save
 
 from .artefacts import CHECKPOINT_FORMAT, PUBLISHED_FORMAT, cache_dir
 from .dataset import Normalizer
 from .directives import LEVELS, check_directive, interpolate_command
-from .files import atomic_path, atomic_write, sha256_file, write_json
+from .files import atomic_write, sha256_file, write_json
 from .model import BiModePolicy, PolicyConfig
 from .robot import N_JOINTS, ArmIndex, joint_limits
 
@@ -196,8 +196,7 @@ def publish(
         weights = {k: v.detach().cpu().contiguous() for k, v in state["model"].items()}
         metadata = {"format": PUBLISHED_FORMAT, "name": name}
         if not _holds(folder / WEIGHTS_FILE, weights, metadata):
-            with atomic_path(folder / WEIGHTS_FILE) as tmp:
-                save_file(weights, str(tmp), metadata=metadata)
+            atomic_write(folder / WEIGHTS_FILE, safetensors_bytes(weights, metadata))
         kept = {k: v for k, v in state.items() if k not in _NOT_PUBLISHED}
         kept["latent_commands"] = torch.as_tensor(kept["latent_commands"]).tolist()
         config = {
@@ -234,6 +233,21 @@ def publish(
         if stale.name not in published_evaluations:
             stale.unlink()
     return index
+
+
+def safetensors_bytes(weights: Mapping[str, torch.Tensor], metadata: Mapping[str, str]) -> bytes:
+    """A safetensors file of ``weights`` whose bytes depend on its contents only.
+
+    safetensors writes its JSON header from a hash map, so the same tensors and metadata come out
+    in another key order from one process to the next (and with another SHA-256). The header is
+    rewritten here with sorted keys; the tensors' offsets are relative to the end of the header,
+    so they stay valid, and the header is padded with spaces to 8 bytes as safetensors pads it."""
+    raw = save(dict(weights), metadata=dict(metadata))
+    n = int.from_bytes(raw[:8], "little")
+    header = json.loads(raw[8 : 8 + n])
+    text = json.dumps(header, sort_keys=True, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 8)
+    return len(text).to_bytes(8, "little") + text + raw[8 + n :]
 
 
 def _holds(path: Path, weights: Mapping[str, torch.Tensor], metadata: Mapping[str, str]) -> bool:

@@ -9,7 +9,10 @@ every evaluation runs with one intra-op torch thread, whether in a worker or alo
 runs beside it.
 
 :func:`run_jobs` runs a list of :class:`Job` in ``workers`` processes (``spawn``: nothing of the
-parent's state leaks in), or in this process when ``workers`` is 1. A job's function is called
+parent's state leaks in), or in this process when ``workers`` is 1. The workers start without the
+caller's ``__main__`` (:func:`_without_main`): a spawned process would otherwise run the caller's
+script again, and a script without an ``if __name__ == "__main__":`` guard would start the same
+work in every worker (and wait forever on the lock its parent holds). A job's function is called
 as ``fn(*args, report=report)``; ``report(done, note="")`` tells the parent how many of the job's
 ``size`` units (training steps, say) are done, and the bar shows the sum, with the running jobs
 and their progress as its postfix. The bar is refreshed twice a second, so its elapsed time and
@@ -94,6 +97,13 @@ def run_jobs(
     thread count when they start (a job that needs no torch spares them the import).
     """
     workers = _check_workers(workers)
+    for job in jobs:
+        if getattr(job.fn, "__module__", None) in ("__main__", "__mp_main__"):
+            raise ValueError(
+                f"job {job.key!r}: {job.fn.__qualname__} is defined in the __main__ script; "
+                "a worker process imports the job's function by its module, so define it in "
+                "a module of its own"
+            )
     keys = [j.key for j in jobs]
     if len(set(keys)) != len(keys):
         raise ValueError(f"job keys must be unique: {keys}")
@@ -143,7 +153,9 @@ def _run_in_pool(jobs, workers, state, progress, running, on_result, uses_torch)
     results: dict[str, Any] = {}
     pool: list[_Worker] = []
     try:
-        with _ctrl_c_held():  # workers are born deaf to Ctrl-C, which is the parent's to handle
+        # Workers are born deaf to Ctrl-C (the parent's to handle), and without the caller's
+        # script, which they do not need: every job is a function of this package.
+        with _ctrl_c_held(), _without_main():
             for _ in range(min(workers, len(jobs))):
                 pool.append(_Worker.start(context, uses_torch))
         for worker in pool:
@@ -265,6 +277,30 @@ def _ctrl_c_held() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, before)
+
+
+@contextmanager
+def _without_main() -> Iterator[None]:
+    """Start processes in the block as if ``__main__`` were an interactive session's.
+
+    A ``spawn`` child first re-imports the parent's ``__main__`` (by its file, or by its module
+    name under ``python -m``), which runs a script's top level again; Python's docs ask every
+    script to guard that with ``if __name__ == "__main__":``. A script that does not would
+    start this very work again in each worker. The workers run only this package's functions,
+    so they are started without it: for the block, ``__main__`` shows no ``__file__`` and no
+    ``__spec__``, which is how ``multiprocessing.spawn`` sees a notebook or a ``python -``
+    session (and then imports nothing)."""
+    main = sys.modules.get("__main__")
+    saved = {k: main.__dict__[k] for k in ("__file__", "__spec__") if main and k in main.__dict__}
+    try:
+        if main is not None:
+            main.__dict__.pop("__file__", None)
+            main.__dict__["__spec__"] = None
+        yield
+    finally:
+        if main is not None:
+            main.__dict__.pop("__spec__", None)
+            main.__dict__.update(saved)
 
 
 _CONN = None  # a worker's end of its pipe to the parent

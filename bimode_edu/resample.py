@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .repeatable import fir_decimate
 from .storage import EpisodeData
 
 #: The policy's rate and the resampling filter.
@@ -37,9 +38,8 @@ def downsample(x: np.ndarray, factor: int = 10, rate_hz: float = 1000.0) -> np.n
     half = len(h) // 2
     flat = x.reshape(len(x), -1)
     padded = np.pad(flat, ((half, half), (0, 0)), mode="edge")  # hold the ends: no fake transient
-    out = np.empty((len(range(0, len(x), factor)), flat.shape[1]))
-    for j in range(flat.shape[1]):
-        out[:, j] = np.convolve(padded[:, j], h, mode="valid")[::factor]
+    # Not np.convolve: its inner products go to BLAS, whose kernels round per CPU.
+    out = fir_decimate(padded, h, factor, len(range(0, len(x), factor)))
     return out.reshape(len(out), *x.shape[1:])
 
 

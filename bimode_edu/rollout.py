@@ -32,6 +32,7 @@ or at its time limit: by default 1.5 x the longest training demonstration.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import time as _time
 from collections.abc import Sequence
@@ -91,7 +92,8 @@ class ChunkExecutor:
         self.k, self.execution = k, execution
         self._num = np.zeros((n, k + 1, 15))  # ring over future steps
         self._den = np.zeros(k + 1)
-        self._w = np.exp(-m * (k - 1 - np.arange(k)))  # (k,) entry i's weight
+        # (k,) entry i's weight; math.exp, not np.exp, whose SIMD loop rounds per CPU
+        self._w = np.array([math.exp(-m * (k - 1 - i)) for i in range(k)])
 
     def wants_query(self, step: int) -> bool:
         return self.execution == "ensemble" or step % self.k == 0

@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 from .bilateral import BilateralConfig, BilateralController
 from .gravity import GravityModel
 from .interrupts import check
+from .repeatable import matmul
 from .robot import ARMS, HOME, JOINT_NAMES, N_JOINTS, ArmIndex, load_model, set_arm_pose
 from .settings import bar_disable
 
@@ -447,8 +448,8 @@ def contact_torque(
         if (owner[g1] == arm) == (owner[g2] == arm):
             continue  # not between this arm and something else
         mujoco.mj_contactForce(model, data, i, f6)
-        force_on_g2 = c.frame.reshape(3, 3).T @ f6[:3]  # world frame, geom1 pushes geom2
+        force_on_g2 = matmul(c.frame.reshape(3, 3).T, f6[:3])  # world frame, geom1 pushes geom2
         arm_geom, force_by_arm = (g1, force_on_g2) if owner[g1] == arm else (g2, -force_on_g2)
         mujoco.mj_jac(model, data, jacp, None, c.pos, model.geom_bodyid[arm_geom])
-        total += jacp.T @ force_by_arm
+        total += matmul(jacp.T, force_by_arm)
     return total[index.dof[arm]]

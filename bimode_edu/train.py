@@ -316,6 +316,8 @@ def _prepare(config: PolicyConfig, demos, episodes, seed: int, dev: torch.device
         "seed": seed,
         "normalizer": normalizer.to_dict(),
         "dataset_key": demos.manifest["dataset_key"],
+        "dataset_digest": demos.digest,  # the recorded numbers (the key names the recipe)
+        "dataset_libraries": demos.manifest.get("libraries"),  # what collected them
         "device": dev.type,
         "train_episodes": train_idx,
         "val_episodes": val_idx,

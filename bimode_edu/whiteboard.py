@@ -160,19 +160,26 @@ class Ink:
     def __init__(self, geom: TaskGeometry, n_envs: int = 1, dots: np.ndarray | None = None):
         self.geom = geom
         self.dots = ink_layout(geom) if dots is None else np.asarray(dots, dtype=float)
+        self._dots_t = np.ascontiguousarray(self.dots.T)  # (3, N): one row per coordinate
         self.remaining = np.ones((n_envs, len(self.dots)), dtype=bool)
 
     def reset(self) -> None:
         self.remaining[...] = True
 
-    def wipe(self, env: int, data: mujoco.MjData) -> None:
-        """Erase the dots under environment ``env``'s pad (call only while it touches the board)."""
-        g = self.geom
-        local = (self.dots - data.geom_xpos[g.pad_geom]) @ data.geom_xmat[g.pad_geom].reshape(3, 3)
-        under = (np.abs(local[:, 1]) <= g.pad_half_width) & (
-            np.abs(local[:, 2]) <= g.pad_half_length
-        )
-        self.remaining[env] &= ~under
+    def wipe(self, envs: list[int], datas: list[mujoco.MjData]) -> None:
+        """Erase the dots under the pads of environments ``envs`` (call only for those whose pad
+        touches the board); ``datas``: every environment's data."""
+        g, envs = self.geom, list(envs)
+        pos = np.array([datas[e].geom_xpos[g.pad_geom] for e in envs])  # (E, 3) m
+        rot = np.array([datas[e].geom_xmat[g.pad_geom] for e in envs])  # (E, 9): R row by row
+        # The dots' y and z in the pad's frame, (dot - pad) @ R[:, 1:3], summed over x, y, z in
+        # that order in elementwise operations: not BLAS, whose kernels round per CPU, and the
+        # same bits for an environment in any batch.
+        o = [self._dots_t[i][None, :] - pos[:, i : i + 1] for i in range(3)]  # 3 x (E, N)
+        local_y = o[0] * rot[:, 1:2] + o[1] * rot[:, 4:5] + o[2] * rot[:, 7:8]
+        local_z = o[0] * rot[:, 2:3] + o[1] * rot[:, 5:6] + o[2] * rot[:, 8:9]
+        under = (np.abs(local_y) <= g.pad_half_width) & (np.abs(local_z) <= g.pad_half_length)
+        self.remaining[envs] &= ~under
 
     @property
     def fraction_wiped(self) -> np.ndarray:
@@ -255,6 +262,7 @@ class BoardContact:
         """
         g, model, vel, body = self.geom, sim.model, self._vel, self.body
         wipe = self.ink is not None and tick % INK_EVERY == 0
+        wiping = []
         for e, data in enumerate(sim.datas):
             n = pad_normal_force(data, g, self._role)
             self.normal[e] = n
@@ -272,7 +280,9 @@ class BoardContact:
             # Force at the pad's face centre = force at the body's centre of mass + moment.
             data.xfrc_applied[body] = (fx, fy, 0.0, -pz * fy, pz * fx, px * fy - py * fx)
             if wipe and n > CONTACT_THRESHOLD:
-                self.ink.wipe(e, data)
+                wiping.append(e)
+        if wiping:
+            self.ink.wipe(wiping, sim.datas)
 
 
 def initial_pose(joint1: float = -STROKE_AMPLITUDE) -> np.ndarray:

@@ -90,7 +90,7 @@ def test_ink_is_wiped_only_under_the_pad(scene):
     q = wiping_pose(-INK_HALF_ANGLE)
     set_arm_pose(model, data, index, np.stack([q, q]))
     ink = Ink(geom, n_envs=2)
-    ink.wipe(1, data)
+    ink.wipe([1], [None, data])
     assert ink.fraction_wiped[0] == 0.0
     assert 0.0 < ink.fraction_wiped[1] < 0.3
     local = (ink.dots - data.geom_xpos[geom.pad_geom]) @ data.geom_xmat[geom.pad_geom].reshape(3, 3)
