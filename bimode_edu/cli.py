@@ -441,8 +441,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .dataset import load_dataset
     from .evaluation import (
         EvaluationSettings,
+        check_checkpoint_matches,
         evaluate_policy,
         find_dataset,
         response_of,
@@ -461,6 +463,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out)
     state = load_checkpoint(_existing(args.checkpoint, "--checkpoint"))
     dataset = args.dataset or find_dataset(state, args.checkpoint)
+    note = check_checkpoint_matches(state, load_dataset(dataset), args.checkpoint)
+    if note is not None:  # the same recipe, rounded differently on another platform
+        print(note, file=sys.stderr)
     progress = not args.no_progress
     result = evaluate_policy(args.checkpoint, dataset, settings, progress=progress)
     unseen = unseen_levels(args.checkpoint, dataset, result["rows"], settings, progress=progress)
@@ -972,6 +977,14 @@ def _bars_without_semaphores() -> None:
     tqdm.set_lock(threading.RLock())
 
 
+def _end_bars() -> None:
+    """Close every progress bar still on the screen, so that what follows starts a line."""
+    from tqdm import tqdm
+
+    for bar in list(getattr(tqdm, "_instances", ())):
+        bar.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     from .interrupts import handle_signals, stop_requested
 
@@ -999,7 +1012,8 @@ def main(argv: list[str] | None = None) -> int:
                 return 130
             if not isinstance(err, (ValueError, OSError)):
                 raise  # a bug: its traceback
-            # bad input, a refused file or folder, a full disk: one line
+            # bad input, a refused file or folder, a full disk: one line, of its own
+            _end_bars()
             print(f"bimode-edu {args.command}: error: {_message(err)}", file=sys.stderr)
             return 2
 

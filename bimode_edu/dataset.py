@@ -157,13 +157,30 @@ def load_dataset(root: str | os.PathLike) -> Demonstrations:
         manifest = json.loads(manifest_path.read_text())
     except json.JSONDecodeError as err:
         raise DatasetError(f"{manifest_path}: not valid JSON ({err})") from err
-    if manifest.get("format") != DATASET_FORMAT:
-        raise DatasetError(
-            f"{manifest_path}: format {manifest.get('format')!r}, expected {DATASET_FORMAT!r}"
-        )
-    listed = [e["file"] for e in manifest.get("episodes", [])]
-    if not listed:
+    if not isinstance(manifest, dict) or manifest.get("format") != DATASET_FORMAT:
+        found = manifest.get("format") if isinstance(manifest, dict) else manifest
+        raise DatasetError(f"{manifest_path}: format {found!r}, expected {DATASET_FORMAT!r}")
+    for key in ("dataset_key", "config_hash"):
+        if not isinstance(manifest.get(key), str):
+            raise DatasetError(f"{manifest_path}: {key} = {manifest.get(key)!r}; expected a text")
+    entries = manifest.get("episodes")
+    if not isinstance(entries, list) or not entries:
         raise DatasetError(f"{manifest_path}: lists no episodes")
+    need = {"file": str, "bytes": int, "sha256": str, "y_temp": float, "y_phys": float, "seed": int}
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise DatasetError(f"{manifest_path}: episodes[{i}] is {entry!r}; expected an object")
+        for key, kind in need.items():
+            value = entry.get(key)
+            ok = isinstance(value, (int, float) if kind is float else kind)
+            if not ok or isinstance(value, bool):
+                raise DatasetError(
+                    f"{manifest_path}: episodes[{i}].{key} = {value!r}; expected a {kind.__name__}"
+                )
+    listed = [e["file"] for e in entries]
+    twice = sorted({f for f in listed if listed.count(f) > 1})
+    if twice:
+        raise DatasetError(f"{manifest_path}: {twice[0]} is listed twice; each episode once")
     on_disk = {p.name for p in root.glob("episode_*.hdf5")}
     extra = sorted(on_disk - set(listed))
     if extra:

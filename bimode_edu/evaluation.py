@@ -142,6 +142,36 @@ def check_checkpoint_matches(
     Returns None when ``demos`` holds the very numbers the checkpoint was trained on; else (the
     same recipe, collected where it rounds differently: :data:`ROUNDING_BOUND_STD`) one line
     that says so, for the caller to print once."""
+    apart = _rounding_apart(state, demos, name)
+    return None if apart is None else rounding_note(demos.root, f"{name} was", *apart)
+
+
+def check_policies_match(states: dict[str, dict], demos: Demonstrations) -> str | None:
+    """:func:`check_checkpoint_matches` for several policies (name -> checkpoint state): raises
+    for the first trained on another dataset; else one line for all those whose demonstrations
+    here differ by rounding (the largest difference), or None."""
+    apart = {name: _rounding_apart(state, demos, name) for name, state in states.items()}
+    apart = {name: a for name, a in apart.items() if a is not None}
+    if not apart:
+        return None
+    who = f"{next(iter(apart))} was" if len(apart) == 1 else f"the {len(apart)} policies were"
+    return rounding_note(demos.root, who, *max(apart.values()))
+
+
+def rounding_note(root: object, who: str, worst: float, libraries: str = "") -> str:
+    """The line that says the demonstrations in ``root`` are not the numbers ``who`` ("NAME
+    was", "the 12 policies were") trained on, but the same recipe rounded differently."""
+    return (
+        f"note: the demonstrations in {root} differ from those {who} trained on in the last "
+        f"digits (normalisation {worst:.1g} std apart, within the rounding bound "
+        f"{ROUNDING_BOUND_STD:g}{libraries}): results here may differ from the published ones "
+        "by rounding"
+    )
+
+
+def _rounding_apart(state: dict, demos: Demonstrations, name: object) -> tuple[float, str] | None:
+    """None when ``demos`` holds the numbers ``state`` was trained on; (std apart, what differs
+    in the libraries) when the same recipe rounded differently; raises for another dataset."""
     key = demos.manifest.get("dataset_key")
     if state.get("dataset_key") != key:
         raise ValueError(
@@ -185,12 +215,7 @@ def check_checkpoint_matches(
             "dataset. Evaluate it against the demonstrations it was trained on, or train a "
             "policy on these (bimode-edu train; reproduce --retrain)"
         )
-    return (
-        f"note: the demonstrations in {demos.root} differ from those {name} was trained on "
-        f"in the last digits (normalisation {worst:.1g} std apart, within the rounding bound "
-        f"{ROUNDING_BOUND_STD:g}{libraries}): results here may differ from the published "
-        "ones by rounding"
-    )
+    return worst, libraries
 
 
 def _libraries_apart(theirs: dict | None, ours: dict | None) -> str:

@@ -29,10 +29,12 @@ episodes' (so a constant directive's q01 reads 0.25 in the fixture). Both are va
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
 import shutil
+import string
 import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -42,10 +44,19 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .files import OutputLocationError, check_output_dir, sha256_file, write_json
+from .artefacts import cache_dir
+from .files import (
+    DiskFullError,
+    OutputLocationError,
+    check_output_dir,
+    file_lock,
+    sha256_file,
+    write_json,
+)
 from .metrics import detect_strokes
 from .robot import N_JOINTS
-from .storage import EpisodeData
+from .settings import announce
+from .storage import EpisodeData, EpisodeFileError, check_episode
 
 CODEBASE_VERSION = "v3.0"
 ROBOT_TYPE = "openmanipulator_x_bilateral"
@@ -76,6 +87,10 @@ QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
 STATS = ("min", "max", "mean", "std", "count", *QUANTILES)
 #: The fps a policy at 100 Hz can be trained from: one frame per step, or whole ticks per step.
 RATES = (100, 1000)
+#: Bytes a frame takes on disk at most (32 float32 features, a float32 timestamp and four int64
+#: indices, uncompressed; Snappy and the metadata add less than Snappy saves): the free-space
+#: check before an export.
+BYTES_PER_FRAME = 4 * 32 + 4 + 8 * 4
 
 
 def task_text(y_temp: float, y_phys: float) -> str:
@@ -285,21 +300,44 @@ def write_lerobot(
     progress=None,
 ) -> Path:
     """Write ``recordings`` as a LeRobotDataset v3.0 folder ``out`` (which must not exist or be
-    empty). The folder is built beside ``out`` and renamed onto it at the end, so ``out`` holds
-    the whole dataset or nothing. ``progress(n)`` is called after each episode."""
+    empty). The free space is checked first; the folder is built beside ``out`` and renamed onto
+    it at the end, so ``out`` holds the whole dataset or nothing, and a folder left half-built by
+    an export that was killed is removed by the next (two exports to one ``out`` take turns).
+    ``progress(n)`` is called after each episode."""
     if isinstance(fps, bool) or not isinstance(fps, int) or fps <= 0:
         raise ValueError(f"fps = {fps!r}: expected a positive whole number of frames per second")
     out = check_new_folder(out)
+    recordings = list(recordings)
+    frames = sum(len(r.state) for r in recordings)
+    check_output_dir(out, need_bytes=int(frames * BYTES_PER_FRAME) + (1 << 20))
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    try:
-        _write(tmp, list(recordings), fps, robot_type, progress)
-        if out.exists():
-            out.rmdir()  # empty, checked above
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    where = hashlib.sha256(str(out.resolve()).encode()).hexdigest()[:16]
+    lock = cache_dir("locks") / f"export-{where}.lock"
+    with file_lock(lock, waiting=lambda: announce(f"another export is writing {out}; waiting")):
+        for stale in out.parent.glob(f".{out.name}.*.tmp"):
+            if stale.is_dir():  # no other export holds the lock: this one was killed
+                shutil.rmtree(stale, ignore_errors=True)
+                announce(f"removed {stale}, left unfinished by an export that was stopped")
+        out = check_new_folder(out)  # another export may have finished it while we waited
+        tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+        try:
+            _write(tmp, recordings, fps, robot_type, progress)
+            if out.exists():
+                out.rmdir()  # empty, checked above
+            os.replace(tmp, out)
+        except OSError as err:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if err.errno == errno.ENOSPC or "No space left" in str(err):
+                raise DiskFullError(
+                    errno.ENOSPC,
+                    "the disk filled up while the LeRobot folder was written; nothing of it "
+                    "was kept",
+                    str(out),
+                ) from err
+            raise
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     return out
 
 
@@ -386,24 +424,77 @@ class LeRobotFormatError(ValueError):
     """A folder that is not a LeRobotDataset v3.0, or not one with bimode-edu's features."""
 
 
+#: The fields a v3.0 path template may hold.
+PATH_FIELDS = ("chunk_index", "file_index")
+#: How far a frame's ``timestamp`` may lie from ``frame_index / fps`` (s): LeRobot's own
+#: tolerance when it checks that timestamps and fps agree (``tolerance_s``).
+TIMESTAMP_TOLERANCE_S = 1e-4
+
+
+def _count(info: dict, key: str, path: Path) -> int:
+    value = info[key]
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise LeRobotFormatError(f"{path}: {key} = {value!r}; expected a whole number >= 0")
+    return value
+
+
+def _template(info: dict, key: str, path: Path) -> str:
+    """A path template of info.json, checked: a string whose only fields are chunk_index and
+    file_index (so that formatting it cannot fail)."""
+    template = info[key]
+    if not isinstance(template, str):
+        raise LeRobotFormatError(f"{path}: {key} = {template!r}; expected a path template")
+    try:
+        fields = [f for _, f, _, _ in string.Formatter().parse(template) if f is not None]
+    except ValueError as err:  # unbalanced braces
+        raise LeRobotFormatError(
+            f"{path}: {key} = {template!r} is not a path template ({err})"
+        ) from err
+    unknown = [f for f in fields if f.split(".")[0].split("[")[0].split("!")[0] not in PATH_FIELDS]
+    if unknown:
+        spec = next(
+            (f"{{{f}:{s}}}" if s else f"{{{f}}}")
+            for _, f, s, _ in string.Formatter().parse(template)
+            if f == unknown[0]
+        )
+        raise LeRobotFormatError(
+            f"{path}: {key} = {template!r} has the field {spec}; a v3.0 template has only "
+            "{chunk_index} and {file_index}"
+        )
+    try:
+        template.format(chunk_index=0, file_index=0)
+    except (ValueError, KeyError, IndexError, AttributeError, TypeError) as err:
+        raise LeRobotFormatError(
+            f"{path}: {key} = {template!r} is not a path template "
+            f"({type(err).__name__}: {err}); expected fields {{chunk_index}}, {{file_index}}"
+        ) from err
+    return template
+
+
 def _read_info(root: Path) -> dict:
     path = root / "meta" / "info.json"
     if not path.is_file():
         raise LeRobotFormatError(f"{root}: not a LeRobotDataset (no meta/info.json)")
     try:
         info = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise LeRobotFormatError(f"{path}: not valid JSON ({err})") from err
-    if not isinstance(info, dict) or info.get("codebase_version") != CODEBASE_VERSION:
-        version = info.get("codebase_version") if isinstance(info, dict) else None
+    if not isinstance(info, dict):
+        raise LeRobotFormatError(f"{path}: holds a {type(info).__name__}; expected a JSON object")
+    if info.get("codebase_version") != CODEBASE_VERSION:
         raise LeRobotFormatError(
-            f"{path}: codebase_version {version!r}; expected {CODEBASE_VERSION!r} (LeRobot's "
-            "convert_dataset_v21_to_v30 converts older datasets)"
+            f"{path}: codebase_version {info.get('codebase_version')!r}; expected "
+            f"{CODEBASE_VERSION!r} (LeRobot's convert_dataset_v21_to_v30 converts older datasets)"
         )
     for key in ("fps", "features", "data_path", "total_episodes", "total_frames"):
         if key not in info:
             raise LeRobotFormatError(f"{path}: key {key!r} is missing")
     features = info["features"]
+    if not isinstance(features, dict):
+        raise LeRobotFormatError(
+            f"{path}: features is a {type(features).__name__}; expected an object of "
+            "feature name -> {dtype, shape, names}"
+        )
     for name, (dtype, shape, names) in FEATURES.items():
         got = features.get(name)
         if got is None:
@@ -411,49 +502,137 @@ def _read_info(root: Path) -> dict:
                 f"{path}: feature {name!r} is missing; expected {dtype} of shape {shape} "
                 f"({', '.join(names[:3])}, ...)"
             )
-        if got.get("dtype") != dtype or list(got.get("shape", [])) != shape:
+        if not isinstance(got, dict):
             raise LeRobotFormatError(
-                f"{path}: feature {name!r} is {got.get('dtype')} of shape {got.get('shape')}; "
+                f"{path}: feature {name!r} is {got!r}; expected an object with dtype and shape"
+            )
+        got_shape = got.get("shape")
+        if got.get("dtype") != dtype or not isinstance(got_shape, list) or got_shape != shape:
+            raise LeRobotFormatError(
+                f"{path}: feature {name!r} is {got.get('dtype')} of shape {got_shape}; "
                 f"expected {dtype} of shape {shape}"
             )
-        if got.get("names") is not None and list(got["names"]) != names:
+        if got.get("names") is not None and got["names"] != names:
             raise LeRobotFormatError(
                 f"{path}: feature {name!r} names {got['names']}; expected {names}"
             )
     fps = info["fps"]
-    if fps not in RATES:
+    if isinstance(fps, bool) or fps not in RATES:
         raise LeRobotFormatError(
             f"{path}: fps {fps!r}; the policy runs at 100 Hz and needs 100 or 1000 frames per "
             "second"
         )
+    _template(info, "data_path", path)
+    _count(info, "total_episodes", path)
+    _count(info, "total_frames", path)
     return info
 
 
 def _episodes(root: Path) -> list[dict]:
+    """meta/episodes' rows, checked: each episode listed once, with a length >= 1 and the
+    indices of its data file (whole numbers >= 0)."""
     files = sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
     if not files:
         raise LeRobotFormatError(f"{root}: meta/episodes/ holds no episodes file")
     need = ("episode_index", "length", "data/chunk_index", "data/file_index", "tasks")
-    rows = []
+    rows, where = [], {}
     for path in files:
-        table = pq.read_table(path)
+        table = _parquet(path)
         missing = [c for c in need if c not in table.column_names]
         if missing:
             raise LeRobotFormatError(f"{path}: column {missing[0]!r} is missing")
-        rows += table.select(list(need)).to_pylist()
+        ranges = [c for c in ("dataset_from_index", "dataset_to_index") if c in table.column_names]
+        for row in table.select([*need, *ranges]).to_pylist():
+            e = row["episode_index"]
+            for key in (*need[:4], *ranges):
+                v = row[key]
+                if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                    raise LeRobotFormatError(
+                        f"{path}: episode {e!r}'s {key} = {v!r}; expected a whole number >= 0"
+                    )
+            if e in where:
+                raise LeRobotFormatError(
+                    f"{path}: episode {e} is listed twice in meta/episodes (also in "
+                    f"{where[e].relative_to(root)}); each episode has one row"
+                )
+            if row["length"] < 1:
+                raise LeRobotFormatError(
+                    f"{path}: episode {e} has length {row['length']}; an episode holds frames"
+                )
+            if (
+                len(ranges) == 2
+                and row["dataset_to_index"] - row["dataset_from_index"] != (row["length"])
+            ):
+                raise LeRobotFormatError(
+                    f"{path}: episode {e} spans dataset_from_index {row['dataset_from_index']} "
+                    f"to dataset_to_index {row['dataset_to_index']}, but its length is "
+                    f"{row['length']}"
+                )
+            if not isinstance(row["tasks"], list) or not all(
+                isinstance(t, str) for t in row["tasks"]
+            ):
+                raise LeRobotFormatError(
+                    f"{path}: episode {e}'s tasks = {row['tasks']!r}; expected a list of texts"
+                )
+            where[e] = path
+            rows.append(row)
     return sorted(rows, key=lambda r: r["episode_index"])
+
+
+def _parquet(path: Path) -> pa.Table:
+    """A Parquet file as a table; one that does not parse is refused naming it."""
+    try:
+        return pq.read_table(path)
+    except (pa.ArrowException, OSError) as err:
+        raise LeRobotFormatError(
+            f"{path}: cannot be read as Parquet ({type(err).__name__}: {err})"
+        ) from err
 
 
 def _vector_column(table: pa.Table, name: str, width: int, path: Path) -> np.ndarray:
     if name not in table.column_names:
         raise LeRobotFormatError(f"{path}: column {name!r} is missing")
     col = table.column(name).combine_chunks()
-    if pa.types.is_fixed_size_list(col.type) and col.type.list_size == width:
+    if (
+        pa.types.is_fixed_size_list(col.type)
+        and col.type.list_size == width
+        and (pa.types.is_floating(col.type.value_type) or pa.types.is_integer(col.type.value_type))
+        and col.null_count == 0
+        and col.flatten().null_count == 0
+    ):
         return col.flatten().to_numpy().reshape(len(col), width).astype(np.float64)
     values = col.to_pylist()
-    if not all(isinstance(v, list) and len(v) == width for v in values):
-        raise LeRobotFormatError(f"{path}: column {name!r} does not hold {width} values per frame")
+    if not all(
+        isinstance(v, list)
+        and len(v) == width
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+        for v in values
+    ):
+        raise LeRobotFormatError(f"{path}: column {name!r} does not hold {width} numbers per frame")
     return np.asarray(values, dtype=np.float64)
+
+
+def _index_column(table: pa.Table, name: str, path: Path) -> np.ndarray:
+    if name not in table.column_names:
+        raise LeRobotFormatError(f"{path}: column {name!r} is missing")
+    col = table.column(name).combine_chunks()
+    if not pa.types.is_integer(col.type) or col.null_count:
+        raise LeRobotFormatError(f"{path}: column {name!r} is {col.type}; expected int64 indices")
+    return col.to_numpy()
+
+
+def _span(frames: np.ndarray) -> str:
+    return f"{int(frames[0])} .. {int(frames[-1])}" if len(frames) else "none"
+
+
+def _vector_or_scalar(table: pa.Table, name: str, path: Path) -> np.ndarray:
+    """A per-frame scalar column (LeRobot stores timestamp as float32) as float64 (T,)."""
+    col = table.column(name).combine_chunks()
+    if pa.types.is_floating(col.type) or pa.types.is_integer(col.type):
+        if col.null_count:
+            raise LeRobotFormatError(f"{path}: column {name!r} has empty values")
+        return col.to_numpy().astype(np.float64)
+    return _vector_column(table, name, 1, path)[:, 0]
 
 
 def dataset_key(root: str | os.PathLike) -> str:
@@ -469,10 +648,28 @@ def read_lerobot(root: str | os.PathLike) -> tuple[dict, list[EpisodeData]]:
     """(manifest, episodes) of the LeRobotDataset v3.0 folder ``root``, as
     :func:`~bimode_edu.dataset.load_dataset` returns them for its own datasets: per episode the
     follower (observation.state) and leader (action) at the folder's fps, its directives, and
-    its stroke times detected from Joint1 (the operator's plan is not part of the format). A
-    folder without bimode-edu's features, or with an episode that is not whole, is refused in one
-    line naming what is wrong."""
+    its stroke times detected from Joint1 (the operator's plan is not part of the format).
+
+    Everything is checked before anything is returned: info.json's keys and types, the path
+    template, each episode listed once and non-empty, its frames complete and in order, the
+    ``timestamp`` column against ``fps``, the directives in [0, 1], every number finite. A folder
+    that fails any check is refused with one :class:`LeRobotFormatError` (a ``ValueError``)
+    naming the file, the key or episode, the value and what was expected."""
     root = Path(root)
+    try:
+        return _read_lerobot(root)
+    except LeRobotFormatError:
+        raise
+    except EpisodeFileError as err:
+        raise LeRobotFormatError(str(err)) from err
+    except (KeyError, TypeError, AttributeError, IndexError, ValueError, pa.ArrowException) as err:
+        # A malformation no check above foresaw: still one line naming the folder.
+        raise LeRobotFormatError(
+            f"{root}: cannot be read as a LeRobotDataset v3.0 ({type(err).__name__}: {err})"
+        ) from err
+
+
+def _read_lerobot(root: Path) -> tuple[dict, list[EpisodeData]]:
     info = _read_info(root)
     fps = int(info["fps"])
     episodes = _episodes(root)
@@ -484,57 +681,72 @@ def read_lerobot(root: str | os.PathLike) -> tuple[dict, list[EpisodeData]]:
             path = root / info["data_path"].format(chunk_index=where[0], file_index=where[1])
             if not path.is_file():
                 raise LeRobotFormatError(f"{path}: data file listed in meta/episodes is missing")
-            tables[where] = (pq.read_table(path), path)
+            tables[where] = (_parquet(path), path)
         table, path = tables[where]
-        for col in ("episode_index", "frame_index"):
-            if col not in table.column_names:
-                raise LeRobotFormatError(f"{path}: column {col!r} is missing")
-        mine = np.flatnonzero(table.column("episode_index").to_numpy() == e["episode_index"])
-        frames = table.column("frame_index").to_numpy()[mine]
+        index = e["episode_index"]
+        mine = np.flatnonzero(_index_column(table, "episode_index", path) == index)
+        frames = _index_column(table, "frame_index", path)[mine]
         n = int(e["length"])
-        if len(mine) != n or not np.array_equal(np.sort(frames), np.arange(n)):
+        seen, counts = np.unique(frames, return_counts=True)
+        if (counts > 1).any():
             raise LeRobotFormatError(
-                f"{path}: episode {e['episode_index']} has {len(mine)} frames there, "
-                f"meta/episodes says {n} (frame_index 0 .. {n - 1})"
+                f"{path}: episode {index}'s frame_index {int(seen[counts > 1][0])} appears "
+                f"{int(counts[counts > 1][0])} times; each frame has one row"
+            )
+        if len(mine) != n or not np.array_equal(seen, np.arange(n)):
+            raise LeRobotFormatError(
+                f"{path}: episode {index} has {len(mine)} frames there (frame_index "
+                f"{_span(seen)}), meta/episodes says {n} (frame_index 0 .. {n - 1})"
             )
         rows = table.take(pa.array(mine[np.argsort(frames)]))
+        if "timestamp" in rows.column_names:
+            stamps = _vector_or_scalar(rows, "timestamp", path)
+            late = np.abs(stamps - np.arange(n) / fps)
+            if (late > TIMESTAMP_TOLERANCE_S).any() or not np.isfinite(stamps).all():
+                i = int(np.argmax(np.where(np.isfinite(late), late, np.inf)))
+                per_frame = np.median(np.diff(stamps)) if n > 1 else float("nan")
+                raise LeRobotFormatError(
+                    f"{path}: episode {index}'s timestamp at frame {i} is {stamps[i]:.6g} s, "
+                    f"but fps {fps} in meta/info.json puts it at {i / fps:.6g} s (the column "
+                    f"says {per_frame:.4g} s per frame, fps {1 / fps:g})"
+                )
         state = _vector_column(rows, "observation.state", 15, path)
         action = _vector_column(rows, "action", 15, path)
         directives = _vector_column(rows, "observation.directives", 2, path)
         if not (directives == directives[0]).all():
             raise LeRobotFormatError(
-                f"{path}: episode {e['episode_index']}'s observation.directives change within "
+                f"{path}: episode {index}'s observation.directives change within "
                 "it; a demonstration has one pair (y_temp, y_phys)"
             )
-        for name, x in (("observation.state", state), ("action", action)):
-            if not np.isfinite(x).all():
-                raise LeRobotFormatError(
-                    f"{path}: episode {e['episode_index']}'s {name} holds NaN or inf"
-                )
         time = np.arange(n) / fps
         strokes = detect_strokes(time, state[:, 0], n_max=3) if n >= 3 else None
         found = strokes is not None and len(strokes.boundaries) == 4
-        out.append(
-            EpisodeData(
-                time=time,
-                follower=state,
-                leader=action,
-                contact_force=np.full((n, 3), np.nan),  # not recorded
-                wiped=np.full(n, np.nan),
-                y_temp=float(directives[0, 0]),
-                y_phys=float(directives[0, 1]),
-                seed=int(e["episode_index"]),
-                stroke_times=strokes.boundaries if found else np.zeros(0),
-                rate_hz=float(fps),
-                plan={"source": "lerobot", "tasks": list(e["tasks"])},
-                config_hash="",
-                path=path,
-            )
+        ep = EpisodeData(
+            time=time,
+            follower=state,
+            leader=action,
+            contact_force=np.full((n, 3), np.nan),  # not recorded
+            wiped=np.full(n, np.nan),
+            y_temp=float(directives[0, 0]),
+            y_phys=float(directives[0, 1]),
+            seed=int(index),
+            stroke_times=strokes.boundaries if found else np.zeros(0),
+            rate_hz=float(fps),
+            plan={"source": "lerobot", "tasks": list(e["tasks"])},
+            config_hash="",
+            path=path,
         )
+        out.append(check_episode(ep, f"{path}: episode {index}"))
     if len(out) != int(info["total_episodes"]):
         raise LeRobotFormatError(
             f"{root / 'meta' / 'info.json'}: total_episodes {info['total_episodes']}, "
             f"meta/episodes lists {len(out)}"
+        )
+    total = sum(len(x.time) for x in out)
+    if total != int(info["total_frames"]):
+        raise LeRobotFormatError(
+            f"{root / 'meta' / 'info.json'}: total_frames {info['total_frames']}, the episodes "
+            f"hold {total}"
         )
     manifest = {
         "format": f"lerobot-{CODEBASE_VERSION}",

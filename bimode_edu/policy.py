@@ -21,7 +21,9 @@ import hashlib
 import io
 import json
 import os
+import pickle
 import shutil
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -41,21 +43,120 @@ from .robot import N_JOINTS, ArmIndex, joint_limits
 
 def load_checkpoint(path: str | os.PathLike) -> dict:
     """Read a checkpoint safely (``weights_only=True``), or a published policy's folder
-    (:func:`read_published`); errors name the file."""
+    (:func:`read_published`), and check what it holds (:func:`check_contents`); errors name the
+    file."""
     path = Path(path)
     if path.is_dir() and (path / WEIGHTS_FILE).is_file():
         return read_published(path)
     if not path.is_file():
         raise ValueError(f"{path}: no such checkpoint")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch's notes on pickle protocols: not the user's
+            warnings.simplefilter("ignore")
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:  # code or objects beyond tensors and plain data
+        raise ValueError(
+            f"{path}: holds Python objects beyond tensors and plain data ({_refused(err)}); a "
+            "checkpoint is only ever read with torch.load(weights_only=True), which does not "
+            "run what a file carries, so this one is not loaded"
+        ) from err
     except Exception as err:  # truncated, corrupt, or not a checkpoint at all
         raise ValueError(
             f"{path}: cannot be read as a checkpoint ({type(err).__name__}: {err})"
         ) from err
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint")
+    return check_contents(state, path)
+
+
+def _refused(err: BaseException) -> str:
+    """The line of torch's weights-only refusal that says what was refused (its advice to retry
+    with ``weights_only=False`` left out: that would run whatever the file carries)."""
+    lines = [x.strip() for x in str(err).splitlines() if x.strip()]
+    said = [x for x in lines if "GLOBAL" in x or "Unsupported" in x or "WeightsUnpickler" in x]
+    return (said[-1] if said else "not a plain checkpoint").rstrip(".")
+
+
+def check_contents(state: dict, path: object) -> dict:
+    """Refuse, naming ``path``, a checkpoint whose numbers no training writes: a normalisation
+    statistic that is not 15 finite values (standard deviations > 0), levels that do not
+    increase within [0, 1], a latent command that is not finite where training demonstrations
+    had its level (``command_counts``; without them, an axis with no command), a directive map
+    that is not finite and increasing. Returns ``state``."""
+    norm = state.get("normalizer")
+    if not isinstance(norm, Mapping):
+        raise ValueError(f"{path}: no normalisation statistics (normalizer)")
+    for field in ("state_mean", "state_std", "action_mean", "action_std"):
+        v = _floats(norm.get(field), path, f"normalizer.{field}")
+        if v.shape != (15,) or not np.isfinite(v).all():
+            raise ValueError(
+                f"{path}: normalizer.{field} is {_describe(v)}; expected 15 finite values"
+            )
+        if field.endswith("_std") and (v <= 0).any():
+            d = int(np.argmax(v <= 0))
+            raise ValueError(f"{path}: normalizer.{field}[{d}] = {v[d]:g}; expected > 0")
+    if "latent_commands" not in state:
+        return state  # a training still under way: nothing more to check
+    levels = _floats(state.get("levels", list(LEVELS)), path, "levels")
+    if (
+        levels.ndim != 1
+        or len(levels) < 2
+        or not (np.isfinite(levels).all() and (np.diff(levels) > 0).all())
+    ):
+        raise ValueError(f"{path}: levels {levels.tolist()}; expected increasing values")
+    if levels[0] < 0 or levels[-1] > 1:
+        raise ValueError(f"{path}: levels {levels.tolist()}; expected values within [0, 1]")
+    commands = _floats(state["latent_commands"], path, "latent_commands")
+    latent_c = (state.get("config") or {}).get("latent_c", commands.shape[0])
+    if commands.shape != (latent_c, len(levels)):
+        raise ValueError(
+            f"{path}: latent_commands {commands.shape}; expected one per axis ({latent_c}) "
+            f"and level ({len(levels)})"
+        )
+    counts = state.get("command_counts")
+    if counts is not None:
+        counts = _floats(counts, path, "command_counts")
+        if counts.shape != commands.shape or not (counts >= 0).all():
+            raise ValueError(f"{path}: command_counts {_describe(counts)} do not fit the commands")
+        trained = counts > 0
+    else:  # a checkpoint from before the counts: every axis needs at least one command
+        trained = np.zeros(commands.shape, dtype=bool)
+        trained[np.arange(len(commands)), np.argmax(np.isfinite(commands), axis=1)] = True
+    bad = np.argwhere(trained & ~np.isfinite(commands))
+    if len(bad) or not np.isfinite(commands).any(axis=1).all():
+        s, j = bad[0] if len(bad) else (int(np.argmin(np.isfinite(commands).any(axis=1))), 0)
+        raise ValueError(
+            f"{path}: latent_commands[{s}][{j}] = {commands[s, j]}, the command of level "
+            f"{levels[j]:g}, is not a number although training demonstrations had that level"
+        )
+    dmap = state.get("directive_map")
+    if isinstance(dmap, Mapping) and "grid" in dmap:
+        grid = _floats(dmap["grid"], path, "directive_map.grid")
+        for key in ("temporal", "physical"):
+            if key not in dmap:
+                continue
+            v = _floats(dmap[key], path, f"directive_map.{key}")
+            if v.shape != grid.shape or not np.isfinite(v).all() or (np.diff(v) < 0).any():
+                raise ValueError(
+                    f"{path}: directive_map.{key} is {_describe(v)}; expected one finite, "
+                    f"non-decreasing value per grid point ({len(grid)})"
+                )
     return state
+
+
+def _floats(value, path: object, name: str) -> np.ndarray:
+    """``value`` (nested lists or a tensor) as a float array, or a ValueError naming it."""
+    if isinstance(value, torch.Tensor):
+        value = value.detach().cpu().double().numpy()
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: {name} is {value!r:.80}; expected numbers") from err
+
+
+def _describe(v: np.ndarray) -> str:
+    bad = (~np.isfinite(v)).sum() if v.size else 0
+    return f"shape {v.shape}" + (f" with {bad} value(s) not finite" if bad else "")
 
 
 def load_policy(path: str | os.PathLike, expect: str | None = None):
@@ -336,9 +437,14 @@ def read_published(folder: str | os.PathLike, expect: Mapping | None = None) -> 
                 f"{path}: its SHA-256 does not match {index_path}'s: altered or damaged"
             )
     config_path = folder / CONFIG_FILE
-    config = json.loads(config_path.read_text())
-    if config.get("format") != PUBLISHED_FORMAT:
+    try:
+        config = json.loads(config_path.read_text())
+    except (ValueError, UnicodeDecodeError) as err:
+        raise ValueError(f"{config_path}: not valid JSON ({err})") from err
+    if not isinstance(config, dict) or config.get("format") != PUBLISHED_FORMAT:
         raise ValueError(f"{config_path}: not a {PUBLISHED_FORMAT} policy")
+    if not isinstance(config.get("checkpoint"), dict):
+        raise ValueError(f"{config_path}: holds no checkpoint object")
     state = dict(config["checkpoint"])
     for key, wanted in (expect or {}).items():
         if state.get(key) != wanted:
@@ -346,7 +452,14 @@ def read_published(folder: str | os.PathLike, expect: Mapping | None = None) -> 
                 f"{config_path}: its {key} {state.get(key)!r} is not the one asked for "
                 f"({wanted!r}); retrain, or publish the run that matches"
             )
-    state["model"] = load_file(str(folder / WEIGHTS_FILE))
+    weights_path = folder / WEIGHTS_FILE
+    try:
+        state["model"] = load_file(str(weights_path))
+    except Exception as err:  # safetensors' own errors (a header that does not parse, ...)
+        raise ValueError(
+            f"{weights_path}: cannot be read as safetensors ({type(err).__name__}: {err})"
+        ) from err
+    check_contents(state, config_path)
     state["latent_commands"] = torch.tensor(state["latent_commands"], dtype=torch.float32)
     state["published"] = {"folder": str(folder), "sha256": entry["sha256"]}
     return state

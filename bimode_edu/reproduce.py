@@ -34,6 +34,7 @@ from .collect import CollectPlan, ensure_dataset
 from .dataset import load_dataset
 from .evaluation import (
     EvaluationSettings,
+    check_policies_match,
     dataset_reference,
     demonstration_rows,
     ensure_evaluation,
@@ -57,7 +58,7 @@ from .policy import (
 from .pool import THREADS, Job, default_workers, run_jobs
 from .results import DISPLAY_NAMES, markdown, table, unseen_markdown
 from .rollout import run_rollouts
-from .settings import bar_disable
+from .settings import announce, bar_disable
 from .train import ensure_policy, policy_dir, published_key, resolve_device
 from .viz import episode_scene
 
@@ -325,6 +326,13 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
     started = time.perf_counter()
     dataset, demos = _dataset_stage(plan, stages, progress)
     checkpoints = _train_stage(plan, dataset, stages, progress)
+    # Every policy against these demonstrations, once, here: a refusal before any rollout, and
+    # one line when they are the same recipe rounded differently (another platform's).
+    note = check_policies_match(
+        {_run_key(n, s): load_checkpoint(p) for (n, s), p in checkpoints.items()}, demos
+    )
+    if note is not None:
+        announce(note)
     evaluations, unseen, show, show_dir, published = _evaluate_stage(
         plan, dataset, checkpoints, stages, progress
     )
@@ -465,14 +473,17 @@ def ensure_policies(
     dataset = ensure_dataset(DEMOS_PER_CONDITION[preset], progress=progress)
     pool_jobs, _, ckpts = _train_jobs(runs, preset, dataset, "cpu", retrain)
     steps = PRESETS[preset]["steps"]
-    bar = tqdm(total=steps * len(runs), desc="train", unit="step", disable=bar_disable(progress))
-    try:
-        with keeping(_trainings_kept(pool_jobs, ckpts, steps)):
-            workers = jobs or default_workers(len(pool_jobs))
-            paths = run_jobs(pool_jobs, workers, bar, name="train")
-    finally:
-        bar.close()
-    return {(name, s): Path(paths[_run_key(name, s)]) for name, s in runs}
+    todo = [j for j in pool_jobs if j.done < j.size]  # the bar counts only steps still to run
+    if todo:
+        total = sum(j.size for j in todo)
+        bar = tqdm(total=total, desc="train", unit="step", disable=bar_disable(progress))
+        try:
+            with keeping(_trainings_kept(todo, ckpts, steps)):
+                workers = jobs or default_workers(len(todo))
+                run_jobs(todo, workers, bar, name="train")
+        finally:
+            bar.close()
+    return {(name, s): ckpts[_run_key(name, s)] for name, s in runs}
 
 
 def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: bool) -> dict:
@@ -481,11 +492,15 @@ def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: boo
     preset, runs = plan.preset, plan.runs
     steps = PRESETS[preset]["steps"]
     jobs, cached_runs, ckpts = _train_jobs(runs, preset, dataset, plan.device, plan.retrain)
-    bar = stages.start("train", len(runs), progress, total=steps * len(runs), unit="step")
+    todo = [j for j in jobs if j.done < j.size]  # finished (cached or published): not counted
+    total = sum(j.size for j in todo)
+    bar = stages.start("train", len(runs), progress and bool(todo), total=total, unit="step")
+    if not todo and progress:
+        announce(f"train: all {len(runs)} policies are {_whence(jobs, ckpts)}; nothing to train")
     # Trainings on an accelerator share it one after another; CPU trainings take a core each.
-    with keeping(_trainings_kept(jobs, ckpts, steps)):
-        paths = run_jobs(jobs, plan.workers if plan.device == "cpu" else 1, bar, name="train")
-    checkpoints = {(name, s): Path(paths[_run_key(name, s)]) for name, s in runs}
+    with keeping(_trainings_kept(todo, ckpts, steps)):
+        run_jobs(todo, plan.workers if plan.device == "cpu" else 1, bar, name="train")
+    checkpoints = {(name, s): ckpts[_run_key(name, s)] for name, s in runs}
     for run in runs:
         wall = load_checkpoint(checkpoints[run])["wall_s"]
         stages.item("train", wall, run in cached_runs)
@@ -495,6 +510,14 @@ def _train_stage(plan: Experiment, dataset: Path, stages: _Stages, progress: boo
         batch = PRESETS[preset]["batch_size"]
         stages.record["train"]["samples_per_s"] = trained * batch / stages.record["train"]["wall_s"]
     return checkpoints
+
+
+def _whence(jobs: list[Job], ckpts: dict[str, Path]) -> str:
+    """ "published", "in the cache" or "published or in the cache": where finished runs are."""
+    kinds = {ckpts[j.key].parent.parent.name == "published" for j in jobs}
+    return {frozenset({True}): "published", frozenset({False}): "in the cache"}.get(
+        frozenset(kinds), "published or in the cache"
+    )
 
 
 def _evaluate_stage(

@@ -78,6 +78,44 @@ class EpisodeData:
         return 1.0 / self.rate_hz
 
 
+#: The fewest samples an episode may hold: two policy steps (at 100 Hz) of the 1 kHz recording.
+MIN_SAMPLES = 2
+
+
+def check_episode(ep: EpisodeData, where: object) -> EpisodeData:
+    """Refuse, in one line naming ``where`` (a file, an episode of one), an episode a policy
+    cannot be trained on or measured against: directives outside [0, 1], arrays of the wrong
+    shape or not finite, too few samples, or times that do not advance at its rate."""
+    for name, y in (("y_temp", ep.y_temp), ("y_phys", ep.y_phys)):
+        if not (np.isfinite(y) and 0.0 <= y <= 1.0):
+            raise EpisodeFileError(f"{where}: {name} = {y!r}: expected a directive in [0, 1]")
+    n = len(ep.time)
+    for name, x in (("follower state", ep.follower), ("leader action", ep.leader)):
+        if np.shape(x) != (n, 15):
+            raise EpisodeFileError(f"{where}: {name} has shape {np.shape(x)}, expected ({n}, 15)")
+        if not np.isfinite(x).all():
+            frame = int(np.argwhere(~np.isfinite(x))[0, 0])
+            raise EpisodeFileError(f"{where}: {name} holds NaN or inf (first at frame {frame})")
+    rate = ep.rate_hz
+    if not (np.isfinite(rate) and rate > 0):
+        raise EpisodeFileError(f"{where}: rate {rate!r} Hz: expected a positive number")
+    ticks = max(1, int(round(rate / 100.0)))  # samples per 100 Hz policy step
+    if n < MIN_SAMPLES * ticks:
+        raise EpisodeFileError(
+            f"{where}: {n} samples at {rate:g} Hz; an episode needs at least "
+            f"{MIN_SAMPLES * ticks} (two steps of the 100 Hz policy)"
+        )
+    step = np.diff(np.asarray(ep.time, dtype=float))
+    bad = np.flatnonzero(~(np.abs(step - 1.0 / rate) <= 0.01 / rate))
+    if len(bad):
+        i = int(bad[0])
+        raise EpisodeFileError(
+            f"{where}: time goes from {ep.time[i]:.6g} to {ep.time[i + 1]:.6g} s at sample {i}; "
+            f"at {rate:g} Hz it advances {1.0 / rate:g} s per sample"
+        )
+    return ep
+
+
 def sampling_rate(dt: float) -> int:
     """Samples per second of a recording every ``dt`` s (1000 at the controller's 1 ms)."""
     return int(round(1.0 / dt))
@@ -167,7 +205,7 @@ def read_episode(path: str | os.PathLike) -> EpisodeData:
     follower = np.concatenate(
         [data["observations/qpos"], data["observations/qvel"], data["observations/effort"]], axis=1
     )
-    return EpisodeData(
+    episode = EpisodeData(
         time=data["time"],
         follower=follower,
         leader=data["action"],
@@ -182,3 +220,4 @@ def read_episode(path: str | os.PathLike) -> EpisodeData:
         config_hash=str(attrs["config_hash"]),
         path=path,
     )
+    return check_episode(episode, path)

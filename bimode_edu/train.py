@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm.auto import tqdm
 
@@ -131,6 +132,15 @@ def latent_commands(model: BiModePolicy, data: ChunkDataset, posterior=None) -> 
     return out
 
 
+def command_counts(labels: torch.Tensor, latent_c: int) -> list[list[int]]:
+    """(S, 3) how many training samples stand behind each latent command: those whose label y_s
+    is that level (0 where none is: that command is NaN). ``labels``: (N, 2)."""
+    return [
+        [int(((labels[:, s] - level).abs() < 1e-6).sum()) for level in LEVELS]
+        for s in range(latent_c)
+    ]
+
+
 def latent_classification(
     model: BiModePolicy, data: ChunkDataset, commands: torch.Tensor, posterior=None
 ) -> dict:
@@ -198,7 +208,7 @@ def train(
     out = Path(out)
     ckpt_path = out / "checkpoint.pt"
     if ckpt_path.exists() and not resume:
-        raise ValueError(f"{ckpt_path} exists: pass resume=True (--resume) or choose another out")
+        raise ValueError(f"{ckpt_path} exists ({_describe_checkpoint(ckpt_path)})")
     check_output_dir(out, what="training output")
     demos = load_dataset(dataset_dir)
     train_set, val_set, header = _prepare(config, demos, episodes, seed, dev, dataset_dir)
@@ -292,6 +302,36 @@ class _Run:
         self.step, self.log, self.wall = state["step"], state["log"], state["wall_s"]
 
 
+def _describe_checkpoint(path: Path) -> str:
+    """What a training output folder's checkpoint holds, and how to go on from it."""
+    try:
+        state = load_checkpoint(path)
+    except ValueError:
+        return "unreadable: delete it, or choose another --out, to train afresh"
+    if "latent_commands" in state:
+        return "a finished run: choose another --out, or delete it to train again"
+    steps = state.get("config", {}).get("steps")
+    return (
+        f"a run stopped at step {state.get('step')} of {steps}, on dataset "
+        f"{state.get('dataset_key')}: continue it with --resume (resume=True), or delete it "
+        "(or choose another --out) to start over"
+    )
+
+
+def _check_trainable(demos, train_idx: list[int], where: object) -> None:
+    """Refuse, before the first step, training episodes that could not give a policy: an axis
+    whose directives never sit at a level (0, 0.5 or 1) has no latent command to run with."""
+    labels = np.array([demos.episodes[i].labels for i in train_idx], dtype=float)
+    for s, name in enumerate(("y_temp", "y_phys")):
+        if not np.isclose(labels[:, s][:, None], np.asarray(LEVELS)[None]).any():
+            found = sorted({float(v) for v in labels[:, s]})
+            raise ValueError(
+                f"{where}: no training demonstration has {name} at a level "
+                f"{', '.join(f'{v:g}' for v in LEVELS)} (found {found[:5]}): a policy needs "
+                "at least one level per directive for its latent command"
+            )
+
+
 def _split(demos, episodes: Sequence[int] | None, seed: int, where: object):
     """(training, held-out) episode indices: one demonstration per condition held out when
     there are at least two; ``episodes`` chosen: those, nothing held out."""
@@ -305,6 +345,7 @@ def _prepare(config: PolicyConfig, demos, episodes, seed: int, dev: torch.device
     """(training samples, held-out samples or None, the checkpoint's header): the split, the
     normaliser fitted on the training episodes, and what a checkpoint records of the run."""
     train_idx, val_idx = _split(demos, episodes, seed, where)
+    _check_trainable(demos, train_idx, where)
     eps = [at_policy_rate(demos.episodes[i]) for i in train_idx]
     normalizer = Normalizer.fit([e[1] for e in eps], [e[2] for e in eps])
     train_set = ChunkDataset(demos, train_idx, config.chunk, normalizer)
@@ -394,7 +435,12 @@ def _finish(run: _Run, train_set: ChunkDataset, normalizer: Normalizer, demos, o
     posterior = posterior_means(model, train_set)
     commands = latent_commands(model, train_set, posterior)
     accuracy = latent_classification(model, train_set, commands, posterior)
-    final = {"latent_commands": commands, "latent_accuracy": accuracy, "levels": list(LEVELS)}
+    final = {
+        "latent_commands": commands,
+        "command_counts": command_counts(posterior[1], model.config.latent_c),
+        "latent_accuracy": accuracy,
+        "levels": list(LEVELS),
+    }
     policy = _cpu_policy(model, normalizer, {**run.header, **final})
     final["directive_map"] = directive_map(policy, demos, run.header["train_episodes"])
     policy = _cpu_policy(model, normalizer, {**run.header, **final})

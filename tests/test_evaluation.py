@@ -181,6 +181,49 @@ def test_a_checkpoint_of_another_dataset_is_refused(quick_run, small):
         ev.check_checkpoint_matches({**state, "normalizer": normalizer}, demos)
 
 
+def _collect_rounded_differently(root, seed: int = 0, nudge: bool = True):
+    """The ``small`` recipe collected again with the gravity model's weights one ulp up (as a
+    platform that rounds one step differently would), or with another seed (``nudge=False``)."""
+    from bimode_edu import gravity
+    from bimode_edu.collect import collect
+
+    identify = gravity.GravityModel.identify.__func__
+
+    def nudged(cls, *args, **kw):
+        model = identify(cls, *args, **kw)
+        model.weights = np.nextafter(model.weights, np.inf)
+        return model
+
+    if nudge:
+        gravity.GravityModel.identify = classmethod(nudged)
+    try:
+        collect(root, demos_per_condition=1, seed=seed, jobs=1, progress=False)
+    finally:
+        gravity.GravityModel.identify = classmethod(identify)
+    return load_dataset(root)
+
+
+def test_rounding_is_told_from_another_dataset(quick_run, small, tmp_path):
+    state = load_checkpoint(quick_run[1])
+    assert ev.check_checkpoint_matches(state, load_dataset(small)) is None  # the same numbers
+    # The same recipe, rounded one step differently: accepted, with one line that says so.
+    rounded = _collect_rounded_differently(tmp_path / "rounded")
+    assert rounded.digest != load_dataset(small).digest
+    note = ev.check_checkpoint_matches(state, rounded, "the quick run")
+    assert note is not None and note.startswith("note: ") and "\n" not in note
+    assert "the quick run" in note and "last digits" in note and "std apart" in note
+    # Another seed under the same dataset key (another operator, say): refused, naming the value.
+    other = _collect_rounded_differently(tmp_path / "other", seed=1, nudge=False)
+    other.manifest["dataset_key"] = state["dataset_key"]
+    with pytest.raises(ValueError, match=r"std apart, more than rounding .* reproduce --retrain"):
+        ev.check_checkpoint_matches(state, other)
+    # A checkpoint whose statistics were edited, on the very numbers it records: refused.
+    normalizer = {k: list(v) for k, v in state["normalizer"].items()}
+    normalizer["action_std"][0] *= 1.0 + 1e-4
+    with pytest.raises(ValueError, match="the checkpoint was altered"):
+        ev.check_checkpoint_matches({**state, "normalizer": normalizer}, load_dataset(small))
+
+
 def test_a_short_evaluation_of_a_quick_checkpoint(quick_run, small):
     settings = ev.EvaluationSettings(seeds=1, time_limit=1.0)
     out = ev.evaluate_policy(quick_run[1], small, settings)

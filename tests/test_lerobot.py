@@ -205,7 +205,7 @@ def test_a_folder_without_info_or_with_a_short_episode_is_refused(tmp_path):
     root = _copy(tmp_path)
     table = pq.read_table(root / DATA)
     pq.write_table(table.slice(0, 35), root / DATA)  # episode 1 loses 5 frames
-    with pytest.raises(DatasetError, match="episode 1 has 15 frames there, meta/episodes says 20"):
+    with pytest.raises(DatasetError, match=r"episode 1 has 15 frames there .*episodes says 20"):
         load_dataset(root)
 
 

@@ -32,7 +32,7 @@ def test_resuming_a_stopped_run_gives_the_same_weights(quick_run, small, tmp_pat
     out = tmp_path / "stopped"
     train(config, small, out, seed=0, progress=False, checkpoint_every=10, stop_after=20)
     assert load_checkpoint(out / "checkpoint.pt")["step"] == 20
-    with pytest.raises(ValueError, match="exists: pass resume=True"):
+    with pytest.raises(ValueError, match=r"exists \(a run stopped at step .* --resume"):
         train(config, small, out, seed=0, progress=False)
     train(config, small, out, seed=0, progress=False, checkpoint_every=10, resume=True)
     a = load_checkpoint(path)["model"]
