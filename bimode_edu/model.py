@@ -121,6 +121,10 @@ class PolicyConfig:
     gate: str = "one_plus_alpha"  # residual gate of adaLN: "one_plus_alpha" (ours) or "alpha" (DiT)
     w_rec: float = 1.0  # loss weights (paper's Table I)
     w_kl: float = 0.3
+    # The KL weight of z_u alone (None: w_kl, the paper's one weight for the whole z). A study
+    # knob (notebook 07): below w_kl, z_u may carry what the demonstrations vary beyond the
+    # directives instead of collapsing to the prior.
+    w_kl_u: float | None = None
     w_modi: float = 2.5
     lr: float = 1e-4  # AdamW
     weight_decay: float = 1e-4
@@ -152,6 +156,13 @@ class PolicyConfig:
             )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout = {self.dropout!r}: expected 0 <= dropout < 1")
+        if self.w_kl_u is not None and (
+            isinstance(self.w_kl_u, bool)
+            or not isinstance(self.w_kl_u, (int, float))
+            or not math.isfinite(self.w_kl_u)
+            or self.w_kl_u < 0
+        ):
+            raise ValueError(f"w_kl_u = {self.w_kl_u!r}: expected None or a finite number >= 0")
         for name in (
             "w_rec",
             "w_kl",
@@ -159,6 +170,8 @@ class PolicyConfig:
             "lr",
             "weight_decay",
             "torque_noise",
+            "velocity_scale_noise",
+            "radius_shift",
         ):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
@@ -185,6 +198,8 @@ class PolicyConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["head_widths"] = list(self.head_widths)
+        if d["w_kl_u"] is None:  # a field newer than the published runs: written only when set,
+            del d["w_kl_u"]  # so that their stored configurations and cache keys stay the same
         return d
 
     @classmethod
@@ -480,10 +495,17 @@ def losses(model: BiModePolicy, batch: dict) -> dict[str, torch.Tensor]:
         valid.sum() * c.action_dim
     ).clamp(min=1.0)
     mu, logvar = out["mu"], out["logvar"]
-    kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(dim=1).mean()
+    per_dim = -0.5 * (1 + logvar - mu.pow(2) - logvar.exp())  # (B, latent_c + latent_u)
+    if c.w_kl_u is None:  # one weight for the whole z (the paper's)
+        kl = per_dim.sum(dim=1).mean()
+        kl_term = c.w_kl * kl
+    else:  # z_c and z_u weighted apart
+        kl_c = per_dim[:, : c.latent_c].sum(dim=1).mean()
+        kl_u = per_dim[:, c.latent_c :].sum(dim=1).mean()
+        kl, kl_term = kl_c + kl_u, c.w_kl * kl_c + c.w_kl_u * kl_u
     modi = F.binary_cross_entropy_with_logits(out["logits"], batch["labels"], reduction="none")
     modi = modi.sum(dim=1).mean()
-    total = c.w_rec * rec + c.w_kl * kl + c.w_modi * modi
+    total = c.w_rec * rec + kl_term + c.w_modi * modi
     return {"loss": total, "rec": rec, "kl": kl, "modi": modi}
 
 
