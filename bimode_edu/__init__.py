@@ -1,22 +1,27 @@
 """bimode-edu: the Bi-MoDe experiment rebuilt in simulation, for teaching.
 
-Modules, from the bottom up:
+One package per concern, each importing only from those below it (``tests/test_layout.py``
+checks it):
 
-* the robot and its control: ``robot`` (the OpenManipulator-X scene), ``kinematics``,
-  ``gravity`` (the RFOB's model), ``observers`` and ``bilateral`` (four-channel control), ``sim``
-  (stepping and recording, the one simulation loop), ``hand`` and ``teleop`` (a simple operator
-  and the two teleoperation experiments);
-* the task: ``directives`` (levels, conditions, the directive check, level <-> latent command),
-  ``whiteboard`` (board, cleaner, ink, pad friction), ``demonstrator`` (the scripted operator),
-  ``episode`` (trials at 1 kHz), ``metrics`` (strokes and features);
-* the data and the policy: ``artefacts`` (the cache and the file formats), ``storage``,
-  ``collect``, ``dataset``, ``model``, ``train``, ``fidelity`` (what the chunks look like,
-  teacher-forced);
-* the closed loop and the evaluation: ``rollout``, ``evaluation``, ``mismatch``, ``results``,
-  ``reproduce`` and ``pool`` (independent jobs on every core);
-* figures and tools: ``plots`` (colours, smoothing), ``teleop_plots``, ``task_plots``,
-  ``policy_plots``, ``rollout_plots``, ``results_plots``, ``viz`` (meshcat), ``widgets``,
-  ``bench``, ``cli``, ``files`` (safe writes, provenance), ``settings``.
+* ``runtime``: the cache (``cache``), safe writes and provenance (``files``), stops
+  (``interrupts``), run-time switches (``settings``), the worker pool (``pool``), and arithmetic
+  that rounds the same on every CPU (``repeatable``);
+* ``control``: the robot (``robot``, ``kinematics``, ``gravity``), the observers and four-channel
+  bilateral control (``observers``, ``bilateral``), the one simulation loop (``sim``), and a
+  simple operator with the two teleoperation experiments (``hand``, ``teleop``);
+* ``task``: directives and levels (``directives``), the board and its ink (``whiteboard``), the
+  scripted operator (``demonstrator``), trials at 1 kHz (``episode``) and their features
+  (``metrics``);
+* ``data``: one HDF5 file per demonstration (``storage``), the collection (``collect``), training
+  samples (``dataset``, ``resample``, ``augment``) and LeRobotDataset v3.0 (``lerobot``);
+* ``learning``: the CVAE Transformer with adaLN-Zero (``model``), its training (``train``),
+  checkpoints and published policies (``policy``), and its checks (``fidelity``, ``mismatch``);
+* ``evaluation``: the closed loop (``rollout``), the paper's evaluation of one policy
+  (``protocol``) and Table II from many (``results``);
+* ``plots``: one module of figures per subject, on one ``style``;
+* ``ui``: meshcat views (``viz``) and the notebooks' widgets (``widgets``);
+* ``experiment``: the whole run (``reproduce``) and the benchmarks (``bench``, ``stop_latency``);
+* ``cli``, on top.
 """
 
 __version__ = "0.1.0"

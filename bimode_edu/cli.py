@@ -20,13 +20,13 @@ def _teleop(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .bilateral import BilateralConfig
-    from .files import check_output_dir, provenance, save_figure, write_json
-    from .robot import load_model
-    from .settings import quick_mode
-    from .teleop import check_push, free_motion, press
-    from .teleop_plots import plot_force_balance, plot_tracking
-    from .viz import recording_scene
+    from .control.bilateral import BilateralConfig
+    from .control.robot import load_model
+    from .control.teleop import check_push, free_motion, press
+    from .plots.teleop import plot_force_balance, plot_tracking
+    from .runtime.files import check_output_dir, provenance, save_figure, write_json
+    from .runtime.settings import quick_mode
+    from .ui.viz import recording_scene
 
     check_push(args.push)
     out = check_output_dir(args.out)
@@ -77,10 +77,10 @@ def _wipe(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
 
-    from .episode import run_episode
-    from .files import check_output_dir, provenance, write_json
-    from .metrics import detect_strokes, physical_feature, temporal_feature
-    from .task_plots import plot_episode
+    from .plots.task import plot_episode
+    from .runtime.files import check_output_dir, provenance, write_json
+    from .task.episode import run_episode
+    from .task.metrics import detect_strokes, physical_feature, temporal_feature
 
     y_temp, y_phys = args.speed, args.force  # checked by the parser
     out = check_output_dir(args.out)
@@ -116,8 +116,8 @@ def _wipe(args: argparse.Namespace) -> int:
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from .collect import collect
-    from .settings import quick_mode
+    from .data.collect import collect
+    from .runtime.settings import quick_mode
 
     n = args.demos_per_condition
     if n is None:
@@ -145,10 +145,10 @@ def _collect(args: argparse.Namespace) -> int:
 def _export_lerobot(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
-    from .collect import ensure_dataset
-    from .dataset import export_lerobot, load_dataset
-    from .lerobot import check_new_folder
-    from .settings import bar_disable
+    from .data.collect import ensure_dataset
+    from .data.dataset import export_lerobot, load_dataset
+    from .data.lerobot import check_new_folder
+    from .runtime.settings import bar_disable
 
     out = check_new_folder(args.out)  # before any work
     progress = not args.no_progress
@@ -170,10 +170,10 @@ def _export_lerobot(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from .collect import ensure_dataset
-    from .files import check_output_dir
-    from .model import PolicyConfig
-    from .train import resolve_device, train
+    from .data.collect import ensure_dataset
+    from .learning.model import PolicyConfig
+    from .learning.train import resolve_device, train
+    from .runtime.files import check_output_dir
 
     overrides = {} if args.steps is None else {"steps": args.steps}
     for name in TRAINING_INPUTS:
@@ -223,12 +223,13 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def teacher_forced_line(report: dict, preset: str) -> str:
-    """One line of :func:`~bimode_edu.fidelity.teacher_forced_report`: how chunks move and how
+    """One line of :func:`~bimode_edu.learning.fidelity.teacher_forced_report`: how chunks move and
+    how
     strongly the commands decide them (not for the quick preset, whose policies are untrained;
     "—" for a ratio over a near-zero demonstration, as in the results' table)."""
     import math
 
-    from .results import leverage_ratio
+    from .evaluation.results import leverage_ratio
 
     f = report["chunk_fidelity"]["by_speed"]
     line = (
@@ -262,12 +263,12 @@ def _rollout(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
 
-    from .collect import ensure_dataset
-    from .dataset import load_dataset
-    from .files import check_output_dir, provenance, write_json
-    from .model import PolicyConfig
-    from .policy import TrainedPolicy
-    from .train import ensure_policy
+    from .data.collect import ensure_dataset
+    from .data.dataset import load_dataset
+    from .learning.model import PolicyConfig
+    from .learning.policy import TrainedPolicy
+    from .learning.train import ensure_policy
+    from .runtime.files import check_output_dir, provenance, write_json
 
     out = check_output_dir(args.out)
     if args.checkpoint is not None:  # one that does not load is refused before any work
@@ -295,8 +296,8 @@ def _save_trial(stem: Path, fig, record) -> None:
     """A trial's figure as ``STEM.png`` and its 3-D animation as ``STEM.html`` (meshcat)."""
     import matplotlib.pyplot as plt
 
-    from .files import save_figure
-    from .viz import episode_scene
+    from .runtime.files import save_figure
+    from .ui.viz import episode_scene
 
     save_figure(fig, stem.with_suffix(".png"))
     plt.close(fig)
@@ -312,10 +313,10 @@ def _rollout_grid(args, policy, dataset, options: dict, out: Path) -> tuple[dict
     axes' MDE and slope ratio printed: (summary, files written, the rollouts' wall time s)."""
     import matplotlib.pyplot as plt
 
-    from .evaluation import axis_metrics, dataset_reference
-    from .files import save_figure
-    from .rollout import rollout_grid, summarise_rollouts
-    from .rollout_plots import plot_adherence
+    from .evaluation.protocol import axis_metrics, dataset_reference
+    from .evaluation.rollout import rollout_grid, summarise_rollouts
+    from .plots.rollout import plot_adherence
+    from .runtime.files import save_figure
 
     start = time.perf_counter()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
@@ -356,15 +357,15 @@ def _rollout_response(args, policy, dataset, options: dict, out: Path) -> tuple[
     rollouts, the response figure and the worst point per axis printed."""
     import matplotlib.pyplot as plt
 
-    from .evaluation import (
+    from .evaluation.protocol import (
         EvaluationSettings,
         dataset_reference,
         directive_response,
         response_trials,
         rollout_rows,
     )
-    from .files import save_figure
-    from .results_plots import plot_response
+    from .plots.results import plot_response
+    from .runtime.files import save_figure
 
     settings = EvaluationSettings(
         execution=options["execution"],
@@ -388,7 +389,8 @@ def _rollout_response(args, policy, dataset, options: dict, out: Path) -> tuple[
 
 
 def response_line(response: dict) -> str:
-    """One line of :func:`~bimode_edu.evaluation.directive_response`: per axis the worst point
+    """One line of :func:`~bimode_edu.evaluation.protocol.directive_response`: per axis the worst
+    point
     and where, and the other directive's largest influence (units of R)."""
     return "; ".join(
         f"{name} directive: worst point {a['worst_error_R']:.3f} R at (directive, other) "
@@ -401,8 +403,8 @@ def _rollout_one(args, policy, dataset, options: dict, out: Path) -> tuple[dict,
     """``rollout``: one rollout at --speed, --force, --seed; its figure beside the nearest
     condition's demonstrations and its meshcat page: (summary, files written, wall time s)."""
 
-    from .rollout import run_rollout
-    from .rollout_plots import nearest_demonstrations, plot_rollout
+    from .evaluation.rollout import run_rollout
+    from .plots.rollout import nearest_demonstrations, plot_rollout
 
     y_temp, y_phys = args.speed, args.force  # checked by the parser
     start = time.perf_counter()
@@ -441,8 +443,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .dataset import load_dataset
-    from .evaluation import (
+    from .data.dataset import load_dataset
+    from .evaluation.protocol import (
         EvaluationSettings,
         check_checkpoint_matches,
         evaluate_policy,
@@ -450,9 +452,9 @@ def _evaluate(args: argparse.Namespace) -> int:
         response_of,
         unseen_levels,
     )
-    from .files import check_output_dir, provenance, save_figure, write_json
-    from .policy import load_checkpoint
-    from .results_plots import plot_adherence_grid, plot_response
+    from .learning.policy import load_checkpoint
+    from .plots.results import plot_adherence_grid, plot_response
+    from .runtime.files import check_output_dir, provenance, save_figure, write_json
 
     settings = EvaluationSettings(
         seeds=args.seeds,
@@ -499,9 +501,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .files import check_output_dir
-    from .reproduce import reproduce
-    from .train import resolve_device
+    from .experiment.reproduce import reproduce
+    from .learning.train import resolve_device
+    from .runtime.files import check_output_dir
 
     resolve_device(args.device)
     check_output_dir(args.out)
@@ -547,7 +549,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     if args.stops:
         return _bench_stops(args)
-    from .bench import run_benchmarks
+    from .experiment.bench import run_benchmarks
 
     result = run_benchmarks(
         steps=args.steps,
@@ -566,7 +568,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 def _bench_stops(args: argparse.Namespace) -> int:
     """``bench --stops``: each long command stopped midway; how long its exit took."""
-    from .stop_latency import stop_latencies
+    from .experiment.stop_latency import stop_latencies
 
     stops = stop_latencies(progress=lambda line: print(line, file=sys.stderr, flush=True))
     if args.json:
@@ -646,7 +648,7 @@ def _existing(path: str, what: str) -> Path:
 
 def _directive(name: str):
     """An argparse type: a directive (``name`` = y_temp or y_phys) in [0, 1]."""
-    from .directives import check_directive
+    from .task.directives import check_directive
 
     def parse(text: str) -> float:
         try:
@@ -660,8 +662,8 @@ def _directive(name: str):
 
 def _shared_options() -> dict[str, argparse.ArgumentParser]:
     """Parent parsers of the options several commands share (argparse ``parents=``)."""
-    from .model import CONFIGURATIONS, PRESETS
-    from .rollout import DEFAULT_EXECUTION, ENSEMBLE_M, EXECUTIONS
+    from .evaluation.rollout import DEFAULT_EXECUTION, ENSEMBLE_M, EXECUTIONS
+    from .learning.model import CONFIGURATIONS, PRESETS
 
     progress = argparse.ArgumentParser(add_help=False)
     progress.add_argument("--no-progress", action="store_true", help="hide progress bars")
@@ -870,7 +872,7 @@ def _evaluate_options(c: argparse.ArgumentParser) -> None:
 def _reproduce_options(c: argparse.ArgumentParser) -> None:
     """the whole experiment: collect, train the 2 x 2 ablation, evaluate, write
     results/PRESET/ (resumable)"""
-    from .model import PRESETS
+    from .learning.model import PRESETS
 
     c.add_argument(
         "--preset",
@@ -943,8 +945,8 @@ def _bench_options(c: argparse.ArgumentParser) -> None:
 
 def _interrupted(args: argparse.Namespace, argv: list[str]) -> str:
     """The one line an interrupted command prints: exactly what of its work was kept, and where
-    (:func:`~bimode_edu.interrupts.kept`), and the command that goes on from there."""
-    from .interrupts import kept
+    (:func:`~bimode_edu.runtime.interrupts.kept`), and the command that goes on from there."""
+    from .runtime.interrupts import kept
 
     what = kept()
     if not what:
@@ -986,7 +988,7 @@ def _end_bars() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .interrupts import handle_signals, stop_requested
+    from .runtime.interrupts import handle_signals, stop_requested
 
     argv = list(sys.argv[1:] if argv is None else argv)
     with handle_signals():  # SIGTERM ends a command as Ctrl-C does

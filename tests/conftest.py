@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from bimode_edu import teleop
+from bimode_edu.control import teleop
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -32,8 +32,8 @@ def press_run() -> teleop.TeleopRun:
 @pytest.fixture(scope="session")
 def demo_grid():
     """9 conditions x 3 seeds of wiping demonstrations, with their features (about 20 s)."""
-    from bimode_edu.episode import run_grid
-    from bimode_edu.metrics import detect_strokes, physical_feature, temporal_feature
+    from bimode_edu.task.episode import run_grid
+    from bimode_edu.task.metrics import detect_strokes, physical_feature, temporal_feature
 
     episodes = run_grid(seeds=(0, 1, 2), fps=5.0)
     rows = []
@@ -56,7 +56,7 @@ def demo_grid():
 @pytest.fixture(scope="session")
 def small(tmp_path_factory):
     """A dataset of one demonstration per condition (9), collected by two worker processes."""
-    from bimode_edu.collect import collect
+    from bimode_edu.data.collect import collect
 
     root = tmp_path_factory.mktemp("demos")
     collect(root, demos_per_condition=1, seed=0, jobs=2, progress=False)
@@ -66,8 +66,8 @@ def small(tmp_path_factory):
 @pytest.fixture(scope="session")
 def quick_run(small, tmp_path_factory):
     """(config, checkpoint path) of a 40-step quick-preset Bi-MoDe run on ``small``."""
-    from bimode_edu.model import PolicyConfig
-    from bimode_edu.train import train
+    from bimode_edu.learning.model import PolicyConfig
+    from bimode_edu.learning.train import train
 
     out = tmp_path_factory.mktemp("run")
     config = PolicyConfig.named("bimode", "quick", steps=40)

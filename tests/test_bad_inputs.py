@@ -23,8 +23,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from bimode_edu.cli import main
-from bimode_edu.dataset import load_dataset
-from bimode_edu.policy import (
+from bimode_edu.data.dataset import load_dataset
+from bimode_edu.learning.policy import (
     CONFIG_FILE,
     INDEX_FILE,
     WEIGHTS_FILE,
@@ -158,8 +158,8 @@ INFO_KEYS += ["robot_type", "splits", "chunks_size", "video_path", "notes"]
 
 
 def _train_briefly(root: Path, tmp: Path) -> None:
-    from bimode_edu.model import PolicyConfig
-    from bimode_edu.train import train
+    from bimode_edu.learning.model import PolicyConfig
+    from bimode_edu.learning.train import train
 
     config = PolicyConfig.named("bimode", "quick", steps=2)
     train(config, root, tmp / "run", seed=0, progress=False)
@@ -300,7 +300,7 @@ def test_safetensors_that_do_not_parse_or_lack_a_tensor_are_refused_naming_the_f
         read_published(folder)
     from safetensors.torch import load
 
-    from bimode_edu.policy import safetensors_bytes
+    from bimode_edu.learning.policy import safetensors_bytes
 
     tensors = load(original)
     tensors.pop(next(iter(tensors)))
@@ -342,7 +342,7 @@ def test_a_refused_dataset_leaves_the_output_free_and_a_stopped_run_says_how_to_
     argv = ["train", "--preset", "quick", "--steps", "4", "--dataset", str(FIXTURE)]
     assert main([*argv, "--out", str(tmp_path / "out"), "--no-progress"]) == 0
     # A run stopped half-way: the next plain run says exactly how to go on.
-    from bimode_edu.train import train
+    from bimode_edu.learning.train import train
 
     config, _ = quick_run
     stopped = tmp_path / "stopped"
@@ -355,7 +355,7 @@ def test_a_refused_dataset_leaves_the_output_free_and_a_stopped_run_says_how_to_
 # Export like collect: free space first, no leftovers, the same bytes for the same tensors
 # --------------------------------------------------------------------------------------------
 def test_the_export_checks_free_space_first_and_names_the_folder(small, tmp_path, monkeypatch):
-    from bimode_edu import files
+    from bimode_edu.runtime import files
 
     monkeypatch.setattr(files, "_free_bytes", lambda path: 1000)
     out = tmp_path / "wipe"
@@ -367,7 +367,7 @@ def test_the_export_checks_free_space_first_and_names_the_folder(small, tmp_path
 def test_the_export_names_the_folder_when_the_disk_fills(small, tmp_path, monkeypatch, capsys):
     import errno
 
-    from bimode_edu import lerobot
+    from bimode_edu.data import lerobot
 
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -398,7 +398,7 @@ def test_publishing_writes_the_same_bytes_for_the_same_tensors(quick_run, tmp_pa
     for run in range(2):  # two processes: safetensors' header order differs between them
         out = tmp_path / f"p{run}"
         code = (
-            "from bimode_edu.policy import publish\n"
+            "from bimode_edu.learning.policy import publish\n"
             f"publish({{'bimode-quick-test': {str(path)!r}}}, {str(out)!r})\n"
         )
         subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ})

@@ -6,12 +6,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from bimode_edu import teleop
-from bimode_edu.bilateral import BilateralConfig
-from bimode_edu.gravity import GravityModel
-from bimode_edu.hand import ImpedanceHand
-from bimode_edu.robot import ArmIndex, load_model, set_arm_pose
-from bimode_edu.sim import BilateralSim, SimulationDiverged, contact_torque
+from bimode_edu.control import teleop
+from bimode_edu.control.bilateral import BilateralConfig
+from bimode_edu.control.gravity import GravityModel
+from bimode_edu.control.hand import ImpedanceHand
+from bimode_edu.control.robot import ArmIndex, load_model, set_arm_pose
+from bimode_edu.control.sim import BilateralSim, SimulationDiverged, contact_torque
 
 LOAD_JOINTS = [1, 2]  # Joint2 and Joint3 bear the contact
 

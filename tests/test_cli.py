@@ -7,8 +7,8 @@ import os
 
 import pytest
 
-from bimode_edu import files
 from bimode_edu.cli import main
+from bimode_edu.runtime import files
 
 BENCH_KEYS = {
     "sim_steps_per_s_raw",
@@ -39,7 +39,7 @@ def test_bench_json(capsys):
 
 
 def test_bench_rollout_timings(quick_run):
-    from bimode_edu.bench import rollout_timings
+    from bimode_edu.experiment.bench import rollout_timings
 
     result = rollout_timings(quick_run[1])
     assert {"rollout_1_wall_s", "rollout_45_wall_s"} <= set(result)
@@ -105,7 +105,7 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path, monkeypatc
 
 
 def test_quick_mode_parsing(monkeypatch):
-    from bimode_edu.settings import quick_mode
+    from bimode_edu.runtime.settings import quick_mode
 
     monkeypatch.setenv("BIMODE_EDU_QUICK", "1")
     assert quick_mode()
@@ -155,7 +155,7 @@ def test_train_cli_quick_run(small, tmp_path, capsys):
 
 
 def test_train_cli_sets_the_training_inputs_and_refuses_bad_ones(small, tmp_path, capsys):
-    from bimode_edu.policy import load_checkpoint
+    from bimode_edu.learning.policy import load_checkpoint
 
     out = tmp_path / "copycat"
     args = ["train", "--preset", "quick", "--steps", "4", "--dataset", str(small)]
@@ -235,7 +235,7 @@ def test_the_wheel_records_its_commit(tmp_path):
 
 
 def test_bars_show_on_a_terminal_stay_quiet_in_a_log_unless_asked(monkeypatch):
-    from bimode_edu.settings import bar_disable
+    from bimode_edu.runtime.settings import bar_disable
 
     monkeypatch.delenv("BIMODE_EDU_PROGRESS", raising=False)
     assert bar_disable(False) is True  # --no-progress

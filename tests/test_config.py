@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from bimode_edu.bilateral import BilateralConfig
+from bimode_edu.control.bilateral import BilateralConfig
 
 NYQUIST = math.pi / 0.001
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from bimode_edu.collect import CollectPlan, collect
-from bimode_edu.dataset import (
+from bimode_edu.data.collect import CollectPlan, collect
+from bimode_edu.data.dataset import (
     ChunkDataset,
     DatasetError,
     Normalizer,
@@ -20,7 +20,7 @@ from bimode_edu.dataset import (
     load_dataset,
     period_mean,
 )
-from bimode_edu.storage import EpisodeFileError, read_episode
+from bimode_edu.data.storage import EpisodeFileError, read_episode
 
 
 def _shas(root):
@@ -184,7 +184,7 @@ def test_chunk_dataset_yields_act_samples(small):
 
 
 def test_split_is_by_episode_and_covers_every_condition(small):
-    from bimode_edu.dataset import Demonstrations
+    from bimode_edu.data.dataset import Demonstrations
 
     one = load_dataset(small)
     with pytest.raises(ValueError, match="only 1 episodes"):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bimode_edu import demonstrator as op
-from bimode_edu.episode import run_episode, run_episodes
+from bimode_edu.task import demonstrator as op
+from bimode_edu.task.episode import run_episode, run_episodes
 
 
 @pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan"), float("inf"), "fast", None, True])
@@ -64,8 +64,8 @@ def test_trajectory_sweeps_three_strokes_and_presses():
 
 
 def test_operator_acts_on_the_leader_only():
-    from bimode_edu.sim import BilateralSim
-    from bimode_edu.whiteboard import SCENE, initial_pose
+    from bimode_edu.control.sim import BilateralSim
+    from bimode_edu.task.whiteboard import SCENE, initial_pose
 
     sim = BilateralSim(scene=SCENE)
     plan = op.plan_trial(0.5, 1.0, 0)
@@ -100,7 +100,7 @@ def test_a_trial_is_bit_identical_alone_batched_and_repeated():
 
 
 def test_a_seed_draws_the_person_and_the_start_pose_whatever_the_directives():
-    from bimode_edu.whiteboard import initial_pose
+    from bimode_edu.task.whiteboard import initial_pose
 
     for seed in (0, 7):
         person = op.draw_operator(seed)

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from bimode_edu.dataset import ticks_per_step
-from bimode_edu.directives import (
+from bimode_edu.control.sim import BilateralSim
+from bimode_edu.data.dataset import ticks_per_step
+from bimode_edu.task.directives import (
     LEVELS,
     N_CONDITIONS,
     check_directive,
@@ -20,7 +21,6 @@ from bimode_edu.directives import (
     level_indices,
     speed_batches,
 )
-from bimode_edu.sim import BilateralSim
 
 
 def test_the_grid_is_speed_major_and_batches_keep_its_order():

@@ -9,12 +9,12 @@ import shutil
 import numpy as np
 import pytest
 
-from bimode_edu import evaluation as ev
 from bimode_edu.cli import main
-from bimode_edu.dataset import load_dataset
-from bimode_edu.directives import LEVELS
-from bimode_edu.metrics import reference_lines
-from bimode_edu.policy import load_checkpoint
+from bimode_edu.data.dataset import load_dataset
+from bimode_edu.evaluation import protocol as ev
+from bimode_edu.learning.policy import load_checkpoint
+from bimode_edu.task.directives import LEVELS
+from bimode_edu.task.metrics import reference_lines
 
 A_T, B_T, A_P, B_P = -4.0, 6.0, 0.7, 0.03
 
@@ -184,8 +184,8 @@ def test_a_checkpoint_of_another_dataset_is_refused(quick_run, small):
 def _collect_rounded_differently(root, seed: int = 0, nudge: bool = True):
     """The ``small`` recipe collected again with the gravity model's weights one ulp up (as a
     platform that rounds one step differently would), or with another seed (``nudge=False``)."""
-    from bimode_edu import gravity
-    from bimode_edu.collect import collect
+    from bimode_edu.control import gravity
+    from bimode_edu.data.collect import collect
 
     identify = gravity.GravityModel.identify.__func__
 
@@ -291,9 +291,9 @@ def test_evaluate_cli_writes_metrics_and_refuses_a_stale_reference(
 
 
 def test_zu_mismatch_is_zero_without_zu_and_measured_with_it(quick_run, small, tmp_path):
-    from bimode_edu.mismatch import zu_mismatch
-    from bimode_edu.model import PolicyConfig
-    from bimode_edu.train import train
+    from bimode_edu.learning.mismatch import zu_mismatch
+    from bimode_edu.learning.model import PolicyConfig
+    from bimode_edu.learning.train import train
 
     without = zu_mismatch(quick_run[1], small, samples=256)
     assert not without["uses_zu"] and without["shift"] == 0.0

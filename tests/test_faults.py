@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from bimode_edu import files
 from bimode_edu.cli import main
+from bimode_edu.runtime import files
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -41,11 +41,11 @@ def no_work(monkeypatch):
     def started(*args, **kwargs):
         raise AssertionError("work started before the arguments were checked")
 
-    import bimode_edu.collect as collect
-    import bimode_edu.episode as episode
-    import bimode_edu.reproduce as reproduce
-    import bimode_edu.teleop as teleop
-    import bimode_edu.train as train
+    import bimode_edu.control.teleop as teleop
+    import bimode_edu.data.collect as collect
+    import bimode_edu.experiment.reproduce as reproduce
+    import bimode_edu.learning.train as train
+    import bimode_edu.task.episode as episode
 
     heavy = [
         (episode, "run_episode"),
@@ -244,7 +244,7 @@ def test_an_unknown_device_is_refused_before_the_dataset_is_collected(
 
 
 def test_library_collect_refuses_zero_jobs(tmp_path):
-    from bimode_edu.collect import collect
+    from bimode_edu.data.collect import collect
 
     with pytest.raises(ValueError, match="jobs = 0: expected a positive number"):
         collect(tmp_path, demos_per_condition=1, jobs=0, progress=False)
@@ -334,9 +334,9 @@ def test_an_unexpected_exception_still_shows_its_traceback(monkeypatch):
 
 # ---------------------------------------------------------------------------- saturation, orphans
 def test_a_saturating_controller_is_reported_in_the_recording_and_metrics(tmp_path, monkeypatch):
-    from bimode_edu import teleop
-    from bimode_edu.bilateral import BilateralConfig
-    from bimode_edu.sim import ControllerSaturationWarning
+    from bimode_edu.control import teleop
+    from bimode_edu.control.bilateral import BilateralConfig
+    from bimode_edu.control.sim import ControllerSaturationWarning
 
     with pytest.warns(ControllerSaturationWarning, match=r"sat at the 4.1 Nm limit on \d"):
         run = teleop.free_motion(duration=1.0, config=BilateralConfig(kp=1e7))

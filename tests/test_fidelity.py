@@ -1,4 +1,5 @@
-"""Teacher-forced checks of what a policy predicts (bimode_edu.fidelity): the measures on known
+"""Teacher-forced checks of what a policy predicts (bimode_edu.learning.fidelity): the measures on
+known
 predictors, and a trained chunk that must move like the recorded future."""
 
 from __future__ import annotations
@@ -6,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bimode_edu.dataset import Normalizer, at_policy_rate, load_dataset
-from bimode_edu.fidelity import chunk_fidelity, directive_leverage, stroke_phases
+from bimode_edu.data.dataset import Normalizer, at_policy_rate, load_dataset
+from bimode_edu.learning.fidelity import chunk_fidelity, directive_leverage, stroke_phases
 
 K = 50
 
@@ -107,9 +108,9 @@ def test_a_briefly_trained_chunk_moves_like_the_recorded_future(small, tmp_path)
     The training inputs' noise and radius shift are off: they slow this tiny budget's fit (ratios
     0.06 / 0.14 with the defaults, 0.19 / 0.40 without torque noise, 0.80 / 0.86 without any) and
     are not what this test is about; the cpu preset's chunks with them are in Table II's report."""
-    from bimode_edu.model import PolicyConfig
-    from bimode_edu.policy import TrainedPolicy, load_checkpoint
-    from bimode_edu.train import train
+    from bimode_edu.learning.model import PolicyConfig
+    from bimode_edu.learning.policy import TrainedPolicy, load_checkpoint
+    from bimode_edu.learning.train import train
 
     demos = load_dataset(small)
     labels = [tuple(x) for x in demos.labels]
@@ -152,9 +153,9 @@ def test_after_a_minute_of_training_the_command_decides_the_press(small, tmp_pat
     policies, whose force directive was dead below about 0.4) reads its press from the
     follower's own torque and posture instead, and must stay below the bound (measured 0.68 and
     0.05: the second half of this test shows the first half can fail)."""
-    from bimode_edu.model import PolicyConfig
-    from bimode_edu.policy import load_checkpoint
-    from bimode_edu.train import train
+    from bimode_edu.learning.model import PolicyConfig
+    from bimode_edu.learning.policy import load_checkpoint
+    from bimode_edu.learning.train import train
 
     off = {"torque_noise": 0.0, "velocity_scale_noise": 0.0, "radius_shift": 0.0}
     config = PolicyConfig.named(
@@ -188,8 +189,8 @@ class Shaped:
 
 
 def test_the_directive_map_turns_a_convex_response_into_a_line(demos):
-    from bimode_edu.directives import interpolate_command
-    from bimode_edu.fidelity import directive_map
+    from bimode_edu.learning.fidelity import directive_map
+    from bimode_edu.task.directives import interpolate_command
 
     pace, press = (lambda z: 0.15 + 0.3 * z**2), (lambda z: z**3)
     policy = Shaped(demos, pace, press)
@@ -213,7 +214,7 @@ def test_the_directive_map_turns_a_convex_response_into_a_line(demos):
 
 
 def test_a_response_that_does_not_rise_keeps_the_linear_latent(demos):
-    from bimode_edu.fidelity import directive_map
+    from bimode_edu.learning.fidelity import directive_map
 
     out = directive_map(Shaped(demos, lambda z: 0.2 + 0 * z, lambda z: z), demos, [0, 1, 2])
     assert out["temporal"] == out["grid"] and "do not rise" in out["note"]["temporal"]

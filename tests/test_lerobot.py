@@ -14,9 +14,9 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from bimode_edu import lerobot
 from bimode_edu.cli import main
-from bimode_edu.dataset import (
+from bimode_edu.data import lerobot
+from bimode_edu.data.dataset import (
     ChunkDataset,
     DatasetError,
     Normalizer,

@@ -6,8 +6,9 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from bimode_edu import collect, train
-from bimode_edu.model import PolicyConfig
+from bimode_edu.data import collect
+from bimode_edu.learning import train
+from bimode_edu.learning.model import PolicyConfig
 
 
 def test_a_missing_dataset_is_announced_before_it_is_collected(tmp_path, monkeypatch, capsys):
@@ -116,7 +117,7 @@ def _leverage_report(departure: dict[str, tuple[float, float]]) -> dict:
 
 def test_a_ratio_over_a_near_zero_demonstration_is_not_shown():
     """The quick preset's standing start moves 0.0002 rad: predicted over it read -601."""
-    from bimode_edu.results import teacher_forced_markdown, teacher_forced_summary
+    from bimode_edu.evaluation.results import teacher_forced_markdown, teacher_forced_summary
 
     report = _leverage_report({"0": (0.0002, -0.12), "0.5": (0.05, 0.06), "1": (0.2, 0.19)})
     row = {"label": "Bi-MoDe", "preset": "cpu", "teacher_forced": teacher_forced_summary([report])}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bimode_edu.metrics import (
+from bimode_edu.task.metrics import (
     compare_lines,
     detect_strokes,
     fit_line,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from bimode_edu.model import CONFIGURATIONS, PRESETS, BiModePolicy, PolicyConfig, losses
+from bimode_edu.learning.model import CONFIGURATIONS, PRESETS, BiModePolicy, PolicyConfig, losses
 
 B = 5
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bimode_edu.bilateral import BilateralConfig, BilateralController
-from bimode_edu.observers import PseudoDerivative, TorqueObserver
-from bimode_edu.sim import BilateralSim
+from bimode_edu.control.bilateral import BilateralConfig, BilateralController
+from bimode_edu.control.observers import PseudoDerivative, TorqueObserver
+from bimode_edu.control.sim import BilateralSim
 
 DT = 0.001
 

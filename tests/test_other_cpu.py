@@ -3,7 +3,8 @@
 The test plays another x86-64 CPU in a subprocess with an empty cache: OpenBLAS's Sandy Bridge
 kernels (``OPENBLAS_CORETYPE``), numpy without its SIMD levels above the baseline
 (``NPY_DISABLE_CPU_FEATURES``) and torch's plain kernels (``ATEN_CPU_CAPABILITY=default``) — the
-knobs that made the same recipe collect other numbers before ``bimode_edu.repeatable``. There it
+knobs that made the same recipe collect other numbers before ``bimode_edu.runtime.repeatable``.
+There it
 collects the 45 demonstrations (which must be the published run's, number for number), runs the
 README's main command on the published evaluations, and evaluates a published policy; a dataset
 of another seed is still refused.
@@ -20,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from bimode_edu.policy import INDEX_FILE, published_dirs
+from bimode_edu.learning.policy import INDEX_FILE, published_dirs
 
 pytestmark = pytest.mark.skipif(
     platform.machine().lower() not in ("x86_64", "amd64"),
@@ -84,7 +85,7 @@ def test_another_cpu_collects_the_published_demonstrations_and_uses_the_policies
         assert ours[key] == committed[key], key
 
     # The demonstrations it collected are the published run's, number for number.
-    from bimode_edu.dataset import load_dataset
+    from bimode_edu.data.dataset import load_dataset
 
     dataset = next((tmp_path / "cache" / "datasets").glob("*/manifest.json")).parent
     digest = load_dataset(dataset).digest

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import torch
 
-from bimode_edu import policy as policy_module
-from bimode_edu.policy import (
+from bimode_edu.learning import policy as policy_module
+from bimode_edu.learning.policy import (
     CONFIG_FILE,
     INDEX_FILE,
     WEIGHTS_FILE,
@@ -92,8 +92,8 @@ def test_ensure_policy_uses_a_published_policy_and_retrain_gets_the_same_weights
 ):
     """A 20-step quick training, published under its cache name, stands in for the training once
     the cache has lost it; ``retrain=True`` trains again, to the very same weights."""
-    from bimode_edu.model import PolicyConfig
-    from bimode_edu.train import ensure_policy
+    from bimode_edu.learning.model import PolicyConfig
+    from bimode_edu.learning.train import ensure_policy
 
     monkeypatch.setenv("BIMODE_EDU_CACHE", str(tmp_path / "cache"))
     root = tmp_path / "shipped"
@@ -122,9 +122,9 @@ def test_every_committed_policy_loads_matches_its_hash_and_its_teacher_forced_ch
     demonstrations (the cpu dataset, collected here if not cached: about a minute). Per policy
     the fast level's: its held-out episodes are a group of their own in the stored report, and
     the shortest (a fifth of the samples of all three levels)."""
-    from bimode_edu.collect import ensure_dataset
-    from bimode_edu.dataset import load_dataset
-    from bimode_edu.fidelity import chunk_fidelity
+    from bimode_edu.data.collect import ensure_dataset
+    from bimode_edu.data.dataset import load_dataset
+    from bimode_edu.learning.fidelity import chunk_fidelity
 
     index = json.loads((_committed() / INDEX_FILE).read_text())["policies"]
     provenance = json.loads((_committed().parent / "provenance.json").read_text())
@@ -148,8 +148,8 @@ def test_a_published_evaluation_stands_in_for_its_policy_only(published, tmp_pat
     the key is the policy's digest), these settings and this dataset only; it is read without a
     rollout and not copied into the cache (which keeps what this machine measured), is not read
     when ``published=False``, and is refused naming the file once altered."""
-    from bimode_edu import evaluation
-    from bimode_edu.policy import EVALUATIONS_DIR, policy_digest
+    from bimode_edu.evaluation import protocol as evaluation
+    from bimode_edu.learning.policy import EVALUATIONS_DIR, policy_digest
 
     folder, path = published
     monkeypatch.setenv("BIMODE_EDU_CACHE", str(tmp_path / "cache"))

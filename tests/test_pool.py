@@ -1,4 +1,5 @@
-"""Independent jobs in worker processes (bimode_edu.pool): results equal a run alone, progress
+"""Independent jobs in worker processes (bimode_edu.runtime.pool): results equal a run alone,
+progress
 reaches the parent's bar, errors surface in the parent."""
 
 from __future__ import annotations
@@ -6,10 +7,10 @@ from __future__ import annotations
 import pytest
 import torch
 
-from bimode_edu.model import PolicyConfig
-from bimode_edu.policy import load_checkpoint
-from bimode_edu.pool import THREADS, Job, run_jobs, torch_threads
-from bimode_edu.train import train
+from bimode_edu.learning.model import PolicyConfig
+from bimode_edu.learning.policy import load_checkpoint
+from bimode_edu.learning.train import train
+from bimode_edu.runtime.pool import THREADS, Job, run_jobs, torch_threads
 
 
 class Bar:

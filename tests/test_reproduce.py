@@ -8,10 +8,10 @@ import os
 import numpy as np
 import pytest
 
-from bimode_edu import results
 from bimode_edu.cli import main
-from bimode_edu.policy import load_checkpoint
-from bimode_edu.reproduce import QUICK_NOTE, Experiment, load_results
+from bimode_edu.evaluation import results
+from bimode_edu.experiment.reproduce import QUICK_NOTE, Experiment, load_results
+from bimode_edu.learning.policy import load_checkpoint
 
 REFERENCE = {
     "temporal": {"a": -4.0, "b": 6.0, "R": 4.3},
@@ -54,7 +54,7 @@ def test_table_aggregates_seeds_in_the_papers_order():
 
 
 def test_the_response_table_names_the_worst_point_of_every_seed():
-    from bimode_edu.evaluation import directive_response, response_trials
+    from bimode_edu.evaluation.protocol import directive_response, response_trials
 
     def response(dead_zone: float) -> dict:  # at force 0.25 the press is dead_zone (Nm)
         rows = [
@@ -136,7 +136,7 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
     leverage = text.split("## Command leverage")[1].split("\n## ")[0]
     assert "Not shown for the quick preset" in leverage and "| Bi-MoDe |" not in leverage
     # A panel with nothing to draw says so in its title (quick policies rarely wipe).
-    from bimode_edu.results_plots import plot_seed_spread
+    from bimode_edu.plots.results import plot_seed_spread
 
     fig = plot_seed_spread(record)
     panels = [(a, m) for a in ("physical", "temporal") for m in ("mde", "slope_ratio")]
@@ -180,7 +180,7 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
 
 
 def test_a_terminated_reproduce_says_what_it_kept_and_continues(tmp_path):
-    from bimode_edu.stop_latency import BOUND_S, wait_for
+    from bimode_edu.experiment.stop_latency import BOUND_S, wait_for
 
     """SIGTERM during the train stage of a quick reproduction from an empty cache: one line, exit
     code 130, no traceback and no worker left behind; the same command then finishes the job."""

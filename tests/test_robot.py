@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from bimode_edu.robot import (
+from bimode_edu.control.robot import (
     ARMS,
     JOINT_NAMES,
     TORQUE_LIMIT,

@@ -7,21 +7,21 @@ import math
 import numpy as np
 import pytest
 
-from bimode_edu.bilateral import FollowerController
-from bimode_edu.dataset import Normalizer
-from bimode_edu.directives import LEVELS
-from bimode_edu.episode import run_episode
-from bimode_edu.metrics import episode_features
-from bimode_edu.policy import TrainedPolicy, check_normalizer_fits
-from bimode_edu.robot import ArmIndex, joint_limits, load_model
-from bimode_edu.rollout import (
+from bimode_edu.control.bilateral import FollowerController
+from bimode_edu.control.robot import ArmIndex, joint_limits, load_model
+from bimode_edu.control.sim import BilateralSim
+from bimode_edu.data.dataset import Normalizer
+from bimode_edu.evaluation.rollout import (
     ChunkExecutor,
     replay_leader,
     run_rollout,
     run_rollouts,
 )
-from bimode_edu.sim import BilateralSim
-from bimode_edu.whiteboard import SCENE, initial_pose
+from bimode_edu.learning.policy import TrainedPolicy, check_normalizer_fits
+from bimode_edu.task.directives import LEVELS
+from bimode_edu.task.episode import run_episode
+from bimode_edu.task.metrics import episode_features
+from bimode_edu.task.whiteboard import SCENE, initial_pose
 
 
 def test_replaying_the_recorded_leader_reproduces_the_demonstration():
@@ -163,7 +163,7 @@ def test_rollouts_use_the_canonical_thread_count_and_restore_it(quick_run, monke
     for a busy core made rollouts 9 x slower on a loaded machine."""
     import torch
 
-    from bimode_edu.pool import THREADS
+    from bimode_edu.runtime.pool import THREADS
 
     _, path = quick_run
     policy = TrainedPolicy(path)

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from bimode_edu.directives import LEVELS
-from bimode_edu.policy import INDEX_FILE, TrainedPolicy
-from bimode_edu.rollout import rollout_grid, summarise_rollouts
+from bimode_edu.evaluation.rollout import rollout_grid, summarise_rollouts
+from bimode_edu.learning.policy import INDEX_FILE, TrainedPolicy
+from bimode_edu.task.directives import LEVELS
 
 PUBLISHED = Path(__file__).resolve().parents[1] / "book" / "results" / "cpu" / "policies"
 
@@ -61,10 +61,10 @@ def test_the_published_evaluation_is_what_these_rollouts_measure(grid):
     each feature within another CPU's rounding (:data:`TRIAL_TOLERANCE`) and each level's mean
     within :data:`LEVEL_TOLERANCE`. A change to the simulation or the rollout that moves them
     fails here until ``reproduce`` publishes a new run."""
-    from bimode_edu.collect import ensure_dataset
-    from bimode_edu.evaluation import evaluation_path
-    from bimode_edu.policy import find_published_evaluation
-    from bimode_edu.reproduce import EVALUATION
+    from bimode_edu.data.collect import ensure_dataset
+    from bimode_edu.evaluation.protocol import evaluation_path
+    from bimode_edu.experiment.reproduce import EVALUATION
+    from bimode_edu.learning.policy import find_published_evaluation
 
     path = evaluation_path(CHECKPOINT, ensure_dataset(5, progress=False), EVALUATION["cpu"], "grid")
     published = find_published_evaluation(path.name, "cpu")
@@ -103,7 +103,7 @@ def test_directives_move_the_features_monotonically(grid):
 def test_the_speed_directive_sets_the_pace(grid):
     """Stroke durations within 15 % of the operator's nominal 6 / 4 / 2 s per level (flat chunks
     once gave 3.2 / 2.5 / 2.0 s)."""
-    from bimode_edu.demonstrator import stroke_duration
+    from bimode_edu.task.demonstrator import stroke_duration
 
     for v in LEVELS:
         duration = grid["levels"]["temporal"][v]["mean"]

@@ -16,7 +16,7 @@ import pytest
 
 #: The whole script a newcomer might write: no ``if __name__ == "__main__":`` guard.
 SCRIPT = """\
-{prelude}from bimode_edu.collect import ensure_dataset
+{prelude}from bimode_edu.data.collect import ensure_dataset
 
 folder = ensure_dataset(demos_per_condition=1, seed={seed}, jobs=2, progress=False)
 print("DATASET", folder)
@@ -86,7 +86,7 @@ def test_a_notebook_collects_through_the_pool(tmp_path, monkeypatch):
 
 
 def test_a_job_defined_in_the_main_script_is_refused_at_once():
-    from bimode_edu.pool import Job, run_jobs
+    from bimode_edu.runtime.pool import Job, run_jobs
 
     def fn(report=None):
         return 1

@@ -1,4 +1,5 @@
-"""Prompt, truthful stops (bimode_edu.interrupts, bimode_edu.pool): Ctrl-C, SIGTERM and a
+"""Prompt, truthful stops (bimode_edu.runtime.interrupts, bimode_edu.runtime.pool): Ctrl-C, SIGTERM
+and a
 failing job stop the pool at once; the last line says exactly what was kept; nothing leaks.
 
 Every wait here is for a condition (a file, a line) under a generous limit, and every promptness
@@ -18,10 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from bimode_edu import interrupts
 from bimode_edu.cli import main
-from bimode_edu.pool import Job, run_jobs
-from bimode_edu.stop_latency import BOUND_S, stop_after, wait_for
+from bimode_edu.experiment.stop_latency import BOUND_S, stop_after, wait_for
+from bimode_edu.runtime import interrupts
+from bimode_edu.runtime.pool import Job, run_jobs
 
 CLI = [sys.executable, "-m", "bimode_edu.cli"]
 
@@ -117,8 +118,8 @@ def test_the_line_names_what_each_finished_and_stopped_block_kept(monkeypatch, c
 
 
 def test_an_interrupted_training_names_the_checkpoint_it_kept(small, tmp_path, monkeypatch, capsys):
-    from bimode_edu import train
-    from bimode_edu.policy import load_checkpoint
+    from bimode_edu.learning import train
+    from bimode_edu.learning.policy import load_checkpoint
 
     real_fit = train._fit
 

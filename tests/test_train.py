@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from bimode_edu.policy import load_checkpoint, load_policy
-from bimode_edu.train import train
+from bimode_edu.learning.policy import load_checkpoint, load_policy
+from bimode_edu.learning.train import train
 
 
 def test_a_run_ends_with_latent_commands_and_a_loss_log(quick_run):
@@ -61,7 +61,7 @@ def test_checkpoints_refuse_what_does_not_fit(quick_run, tmp_path):
 
 
 def test_devices_are_checked_and_recorded(quick_run, small, tmp_path):
-    from bimode_edu.train import policy_dir, resolve_device
+    from bimode_edu.learning.train import policy_dir, resolve_device
 
     config, path = quick_run
     assert load_checkpoint(path)["device"] == "cpu"

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bimode_edu import viz
-from bimode_edu.robot import load_model
-from bimode_edu.viz import MeshcatScene
+from bimode_edu.control.robot import load_model
+from bimode_edu.ui import viz
+from bimode_edu.ui.viz import MeshcatScene
 
 
 @pytest.fixture(scope="module")
@@ -46,13 +46,13 @@ def test_animate_rejects_wrong_frames(scene):
 
 @pytest.fixture(scope="module")
 def wiping_episode():
-    from bimode_edu.episode import run_episode
+    from bimode_edu.task.episode import run_episode
 
     return run_episode(1.0, 1.0, seed=0, fps=10.0)
 
 
 def test_wiping_scene_mirrors_board_cleaner_ink_and_arrow(wiping_episode):
-    from bimode_edu.viz import WipingScene
+    from bimode_edu.ui.viz import WipingScene
 
     scene = WipingScene()
     try:
@@ -85,7 +85,7 @@ def test_wiping_scene_mirrors_board_cleaner_ink_and_arrow(wiping_episode):
 def test_wiping_scene_rejects_an_episode_from_another_board(wiping_episode):
     from dataclasses import replace
 
-    from bimode_edu.viz import WipingScene
+    from bimode_edu.ui.viz import WipingScene
 
     other = replace(wiping_episode, ink_frames=wiping_episode.ink_frames[:, :5])
     scene = WipingScene()
@@ -97,7 +97,7 @@ def test_wiping_scene_rejects_an_episode_from_another_board(wiping_episode):
 
 
 def test_wiping_explorer_sliders_rerun_the_demonstration():
-    from bimode_edu.widgets import WipingExplorer
+    from bimode_edu.ui.widgets import WipingExplorer
 
     w = WipingExplorer(y_temp=1.0, y_phys=0.0, view="live")
     try:
@@ -132,8 +132,8 @@ def test_a_killed_kernels_meshcat_server_ends_with_it():
     """A kernel killed outright (JupyterLab's shutdown, a test's) takes its viewer server along:
     meshcat's own start leaves it running, holding its ports, for good."""
     code = (
-        "from bimode_edu.robot import load_model\n"
-        "from bimode_edu.viz import MeshcatScene\n"
+        "from bimode_edu.control.robot import load_model\n"
+        "from bimode_edu.ui.viz import MeshcatScene\n"
         "scene = MeshcatScene(load_model())\n"
         "print(scene._server.pid, flush=True)\n"
         "import time; time.sleep(600)\n"

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from bimode_edu.demonstrator import FORCE_STRONG
-from bimode_edu.robot import TORQUE_LIMIT, ArmIndex, joint_limits, load_model, set_arm_pose
-from bimode_edu.whiteboard import (
+from bimode_edu.control.robot import TORQUE_LIMIT, ArmIndex, joint_limits, load_model, set_arm_pose
+from bimode_edu.task.demonstrator import FORCE_STRONG
+from bimode_edu.task.whiteboard import (
     INK_HALF_ANGLE,
     SCENE,
     STROKE_AMPLITUDE,
@@ -102,7 +102,7 @@ def test_ink_is_wiped_only_under_the_pad(scene):
 
 def _slide(model, index, geom, friction_by_mujoco: bool, steps: int = 1500) -> np.ndarray:
     """Press the pad on the board with 2 N and sweep Joint1 (torque control, no bilateral loop)."""
-    from bimode_edu.sim import BilateralSim
+    from bimode_edu.control.sim import BilateralSim
 
     sim = BilateralSim(scene=SCENE)
     m, d = sim.model, sim.datas[0]
@@ -140,7 +140,7 @@ def test_mujoco_friction_makes_a_sliding_pad_hop_ours_does_not(scene):
 
 
 def test_friction_opposes_the_slip_with_mu(scene):
-    from bimode_edu.sim import BilateralSim
+    from bimode_edu.control.sim import BilateralSim
 
     sim = BilateralSim(scene=SCENE)
     board = BoardContact(sim, ink=False)

@@ -53,7 +53,7 @@ def _run(*sources: str) -> list[dict]:
 
 def test_an_explorer_cell_ends_with_its_kernel_on_a_slow_runner():
     cells = _run(
-        "from bimode_edu.widgets import PushExplorer\n"
+        "from bimode_edu.ui.widgets import PushExplorer\n"
         "explorer = PushExplorer(push=2.0, duration=2.0)\nexplorer",
         "explorer.slider.value = 4.0\nassert explorer.runs == 2\n"
         "assert bytes(explorer.figure.value).startswith(b'\\x89PNG')",
@@ -88,7 +88,7 @@ def test_no_module_or_notebook_captures_output_in_an_output_widget():
 
 @pytest.mark.parametrize("view", ["static", None])
 def test_the_directive_sliders_redraw_as_values(view):
-    from bimode_edu.widgets import WipingExplorer
+    from bimode_edu.ui.widgets import WipingExplorer
 
     w = WipingExplorer(y_temp=1.0, y_phys=0.0, view=view)
     try:

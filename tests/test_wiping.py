@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bimode_edu.directives import LEVELS
-from bimode_edu.episode import joint_limit_fraction
-from bimode_edu.metrics import summarise_levels
+from bimode_edu.task.directives import LEVELS
+from bimode_edu.task.episode import joint_limit_fraction
+from bimode_edu.task.metrics import summarise_levels
 
 TARGET_STROKE_S = {0.0: 6.0, 0.5: 4.0, 1.0: 2.0}
 #: Path tolerance across force levels (same seed and speed): Joint1 half-sweep within 4 %, the

@@ -1,0 +1,1 @@
+"""The whole experiment (reproduce) and the benchmarks."""

@@ -1,0 +1,1 @@
+"""Figures, one module per subject, on one style."""

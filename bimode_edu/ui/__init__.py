@@ -1,0 +1,1 @@
+"""3-D views (meshcat) and the notebooks' widgets."""
