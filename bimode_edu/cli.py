@@ -80,38 +80,16 @@ def _wipe(args: argparse.Namespace) -> int:
     from .plots.task import plot_episode
     from .runtime.files import check_output_dir, provenance, write_json
     from .task.episode import run_episode
-    from .task.metrics import detect_strokes, physical_feature, temporal_feature
 
     y_temp, y_phys = args.speed, args.force  # checked by the parser
     out = check_output_dir(args.out)
     start = time.perf_counter()
     ep = run_episode(y_temp, y_phys, args.seed, progress=not args.no_progress)
     wall = time.perf_counter() - start
-    strokes = detect_strokes(ep.time, ep.theta[:, 1, 0])
-    summary = {
-        "y_temp": y_temp,
-        "y_phys": y_phys,
-        "seed": args.seed,
-        "operator": ep.plan.to_dict(),
-        "strokes_detected": strokes.count,
-        "stroke_durations_s": strokes.durations.tolist(),
-        "temporal_feature_s": temporal_feature(strokes),
-        "physical_feature_nm": physical_feature(ep.time, ep.tau[:, 1], strokes),
-        "contact_fraction_per_stroke": ep.stroke_contact(strokes.boundaries).tolist(),
-        "wiped_fraction": ep.wiped_fraction,
-        "saturation_fraction": ep.saturation_fraction(),
-        "warnings": ep.warnings,
-        "simulated_s": float(ep.time[-1]),
-        "wall_s": wall,
-        **provenance(),
-    }
+    summary = {**ep.summary(), "wall_s": wall, **provenance()}
     _save_trial(out / "episode", plot_episode(ep), ep)
     write_json(out / "summary.json", summary)
-    print(
-        f"{strokes.count} strokes of {summary['temporal_feature_s']:.2f} s, physical feature "
-        f"{summary['physical_feature_nm']:.3f} Nm, ink wiped {100 * ep.wiped_fraction:.0f} %; "
-        f"wrote episode.png, episode.html, summary.json to {out}/"
-    )
+    print(f"{ep.summary_line()}; wrote episode.png, episode.html, summary.json to {out}/")
     return 0
 
 

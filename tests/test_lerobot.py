@@ -215,7 +215,7 @@ def test_the_export_refuses_a_non_empty_folder_and_leaves_nothing_when_it_fails(
     (busy / "keep.txt").write_text("mine")
     assert main(["export-lerobot", "--out", str(busy), "--dataset", str(small)]) == 2
     assert _files(busy) == ["keep.txt"]
-    bad = lerobot.Recording(np.full((5, 15), np.nan), np.zeros((5, 15)), (0.0, 0.0), "x")
+    bad = lerobot.EpisodeFrames(np.full((5, 15), np.nan), np.zeros((5, 15)), (0.0, 0.0), "x")
     with pytest.raises(ValueError, match="episode 0: state holds NaN"):
         lerobot.write_lerobot(tmp_path / "new", [bad], 100)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["busy"]  # no half-written folder

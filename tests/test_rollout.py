@@ -20,7 +20,6 @@ from bimode_edu.evaluation.rollout import (
 from bimode_edu.learning.policy import TrainedPolicy, check_normalizer_fits
 from bimode_edu.task.directives import LEVELS
 from bimode_edu.task.episode import run_episode
-from bimode_edu.task.metrics import episode_features
 from bimode_edu.task.whiteboard import SCENE, initial_pose
 
 
@@ -32,7 +31,7 @@ def test_replaying_the_recorded_leader_reproduces_the_demonstration():
     assert again.theta.shape == ep.theta.shape
     assert np.abs(again.theta[:, 1] - ep.theta[:, 1]).max() <= 1e-9
     assert np.abs(again.tau[:, 1] - ep.tau[:, 1]).max() <= 1e-9
-    a, b = episode_features(ep), episode_features(again)
+    a, b = ep.features, again.features
     assert a["strokes"] == b["strokes"] == 3
     assert math.isclose(a["physical"], b["physical"], rel_tol=1e-9)
 

@@ -105,7 +105,7 @@ def test_record_holds_what_a_real_system_records(demo_grid):
     ep = demo_grid[0]["episode"]
     n = len(ep.time)
     assert ep.theta.shape == ep.velocity.shape == ep.tau.shape == (n, 2, 5)
-    assert ep.leader_state.shape == ep.follower_state.shape == (n, 15)
+    assert ep.leader.shape == ep.follower.shape == (n, 15)
     assert ep.contact_force.shape == (n, 3) and ep.wiped.shape == (n,)
     assert np.all(np.diff(ep.wiped) >= 0), "wiped ink does not come back"
     # Encoder angles are quantised to 4096 counts per turn; the ground truth is not.

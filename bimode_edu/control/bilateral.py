@@ -25,6 +25,22 @@ from .gravity import GravityModel
 from .observers import PseudoDerivative, TorqueObserver
 from .robot import ENCODER_RESOLUTION, JOINT_NAMES, N_JOINTS, SPEED_LIMIT, TORQUE_LIMIT
 
+
+def four_channel_law(kp, kd, kf, theta, velocity, theta_other, velocity_other, tau_l, tau_f, dob):
+    """The four-channel law of one arm, or of both at once (arrays broadcast):
+
+        tau_ref = Jn/2 [Kp (th_other - th) + Kd (dth_other - dth)]   position: toward the other
+                  - Kf/2 (tau_l + tau_f)                            force: action = reaction
+                  + tau_dis                                          the DOB's cancellation
+
+    ``kp``, ``kd``, ``kf`` are Jn Kp / 2 (Nm/rad), Jn Kd / 2 (Nm s/rad) and Kf / 2; angles in
+    rad, velocities in rad/s, torques in Nm. The leader's "other" is the follower; the
+    follower's is the leader, or the policy's reference when a policy leads. Returns the torque
+    command (Nm), before saturation."""
+    position = kp * (theta_other - theta) + kd * (velocity_other - velocity)
+    return position - kf * (tau_l + tau_f) + dob
+
+
 PerJoint = float | Mapping[str, float]
 """A gain given once for all joints, or per joint by name ({"joint1": ..., "joint5": ...})."""
 
@@ -257,9 +273,6 @@ class BilateralController(_ObserverOutputs):
         self._obs_in = np.zeros(obs_shape)
         self._momentum = np.zeros(obs_shape)  # Jn g v (Nm)
         self._friction = np.zeros(shape)
-        self._e = np.zeros(shape)
-        self._ev = np.zeros(shape)
-        self._force = np.zeros((n_envs, 1, N_JOINTS))
         # Views fixed once: "the other arm" is the arm axis reversed.
         v = self.velocity_filter.velocity
         self._views = (self.theta[:, ::-1], v[:, ::-1], v[:, None])
@@ -350,18 +363,10 @@ class BilateralController(_ObserverOutputs):
         u_rfob -= self._friction
         np.multiply(v_obs, self.observer.jn_g, out=self._momentum)
         self.observer.update(self._obs_in, self._momentum)
-        # Differential mode: each arm is pulled toward the other.
-        np.subtract(theta_other, self.theta, out=self._e)
-        np.subtract(v_other, v, out=self._ev)
-        self._e *= self._kp
-        self._ev *= self._kd
-        np.add(self._e, self._ev, out=tau)
-        # Common mode: drive tau_l + tau_f to zero.
-        np.add(self._reac_l, self._reac_f, out=self._force)
-        self._force *= self._kf
-        tau -= self._force
-        # The DOB cancels gravity, friction and everything else that is not Jn * acceleration.
-        tau += self._dob
+        # The law, for both arms at once: each arm's "other" is the other arm.
+        gains = self._kp, self._kd, self._kf
+        arms = self.theta, v, theta_other, v_other  # each arm, and the other arm
+        np.copyto(tau, four_channel_law(*gains, *arms, self._reac_l, self._reac_f, self._dob))
 
 
 class FollowerController(_ObserverOutputs):
@@ -449,11 +454,9 @@ class FollowerController(_ObserverOutputs):
         np.multiply(v[:, None], self.observer.jn_g, out=self._momentum)
         est = self.observer.update(self._obs_in, self._momentum)
         self._dis[:, 1], self._reac[:, 1] = est[:, 0], est[:, 1]
-        command = (
-            self._kp * (self.leader_theta - th_f)
-            + self._kd * (self.leader_velocity - v)
-            - self._kf * (self.leader_torque + est[:, 1])
-            + est[:, 0]
-        )
+        # The follower's law, with the reference in the leader's place.
+        gains = self._kp, self._kd, self._kf
+        arms = th_f, v, self.leader_theta, self.leader_velocity  # the follower, the reference
+        command = four_channel_law(*gains, *arms, self.leader_torque, est[:, 1], est[:, 0])
         np.clip(command, -self._limit, self._limit, out=tau)
         return self.tau_ref

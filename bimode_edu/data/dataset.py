@@ -33,8 +33,8 @@ from ..runtime.cache import DATASET_FORMAT
 from ..runtime.files import sha256_file
 from .lerobot import (
     RATES,
+    EpisodeFrames,
     LeRobotFormatError,
-    Recording,
     check_new_folder,
     is_lerobot,
     read_lerobot,
@@ -237,7 +237,7 @@ def export_lerobot(
                     f"rate = {rate} Hz: {demos.root} holds {ep.rate_hz:g} Hz episodes; "
                     "a recording is not resampled upwards"
                 )
-            yield Recording(follower, leader, ep.labels, task_text(*ep.labels))
+            yield EpisodeFrames(follower, leader, ep.labels, task_text(*ep.labels))
 
     return write_lerobot(out, recordings(), rate, progress=progress)
 

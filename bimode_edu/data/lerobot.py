@@ -99,7 +99,7 @@ def task_text(y_temp: float, y_phys: float) -> str:
 
 
 @dataclass
-class Recording:
+class EpisodeFrames:
     """One episode to write: the follower's state and the leader's action per frame (T, 15),
     its directives (y_temp, y_phys) and its task's text."""
 
@@ -164,7 +164,9 @@ def feature_stats(x: np.ndarray) -> dict[str, list]:
     return out
 
 
-def _columns(recordings: Sequence[Recording], first_index: int, first_episode: int, tasks: dict):
+def _columns(
+    recordings: Sequence[EpisodeFrames], first_index: int, first_episode: int, tasks: dict
+):
     """The data columns of consecutive ``recordings``: name -> numpy array (T_total, ...)."""
     cols: dict[str, list] = {k: [] for k in (*FEATURES, *DEFAULT_FEATURES)}
     index = first_index
@@ -282,7 +284,7 @@ def _info(fps: int, episodes: int, frames: int, tasks: int, robot_type: str) -> 
     }
 
 
-def _check_recording(i: int, rec: Recording) -> None:
+def _check_recording(i: int, rec: EpisodeFrames) -> None:
     for name, x in (("state", rec.state), ("action", rec.action)):
         x = np.asarray(x)
         if x.ndim != 2 or x.shape[1] != 15 or len(x) < 1:
@@ -295,7 +297,7 @@ def _check_recording(i: int, rec: Recording) -> None:
 
 def write_lerobot(
     out: str | os.PathLike,
-    recordings: Iterable[Recording],
+    recordings: Iterable[EpisodeFrames],
     fps: int,
     robot_type: str = ROBOT_TYPE,
     progress=None,
@@ -342,7 +344,9 @@ def write_lerobot(
     return out
 
 
-def _write(root: Path, recordings: list[Recording], fps: int, robot_type: str, progress) -> None:
+def _write(
+    root: Path, recordings: list[EpisodeFrames], fps: int, robot_type: str, progress
+) -> None:
     if not recordings:
         raise ValueError("no episodes to write")
     for i, rec in enumerate(recordings):

@@ -32,6 +32,7 @@ import numpy as np
 from .. import __version__
 from ..runtime.cache import EPISODE_FORMAT
 from ..runtime.files import atomic_write
+from ..task.record import FOLLOWER, Trial
 
 _ARRAYS = {
     "time": (),
@@ -50,9 +51,9 @@ class EpisodeFileError(ValueError):
 
 
 @dataclass
-class EpisodeData:
+class EpisodeData(Trial):
     """One stored demonstration (1 kHz); ``follower`` and ``leader`` are (T, 15): angle, velocity,
-    torque of Joint1..Joint5."""
+    torque of Joint1..Joint5 (named views: :class:`~bimode_edu.task.record.Trial`)."""
 
     time: np.ndarray  # (T,) s
     follower: np.ndarray  # (T, 15)
@@ -68,9 +69,9 @@ class EpisodeData:
     config_hash: str = ""
     path: Path | None = None
 
-    @property
-    def labels(self) -> tuple[float, float]:
-        return self.y_temp, self.y_phys
+    def state(self, arm: int) -> np.ndarray:
+        """One arm's recorded state (T, 15)."""
+        return self.follower if arm == FOLLOWER else self.leader
 
     @property
     def dt(self) -> float:
@@ -130,7 +131,7 @@ def write_episode(path: str | os.PathLike, episode, config_hash: str) -> Path:
         "observations/qpos": episode.theta[:, 1],
         "observations/qvel": episode.velocity[:, 1],
         "observations/effort": episode.tau[:, 1],
-        "action": episode.leader_state,
+        "action": episode.leader,
         "ground_truth/contact_force": episode.contact_force,
         "ground_truth/wiped": episode.wiped,
     }

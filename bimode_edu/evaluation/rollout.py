@@ -55,7 +55,8 @@ from ..task.directives import (
     speed_batches,
 )
 from ..task.episode import Episode, TaskProbe, TrialRecord, split_batch
-from ..task.metrics import detect_strokes, state_features, summarise_levels
+from ..task.metrics import detect_strokes, summarise_levels
+from ..task.record import FOLLOWER, JOINT1
 from ..task.whiteboard import SCENE, STROKE_AMPLITUDE, initial_pose
 
 EXECUTIONS = ("ensemble", "chunk")
@@ -134,29 +135,23 @@ class Rollout(TrialRecord):
     stopped_early: bool = False  # True: three strokes done before the time limit
     safety_stop: float | None = None  # s: when the follower left the physical range, if it did
     wall_s: float = 0.0  # s, the batch's wall time
-    features: dict = field(default_factory=dict)  # strokes, temporal (s), physical (Nm)
 
     @property
-    def labels(self) -> tuple[float, float]:
-        """(y_temp, y_phys)."""
-        return self.y_temp, self.y_phys
-
-    @property
-    def strokes(self):
+    def first_strokes(self):
         """The first three strokes the detector finds in the follower's Joint1."""
-        return detect_strokes(self.time, self.theta[:, 1, 0], n_max=N_STROKES)
+        return self.strokes(n_max=N_STROKES)
 
     @property
     def stroke_swings(self) -> np.ndarray:
         """(n,) rad: Joint1's range within each detected stroke (end to end is 2 x amplitude)."""
-        b, j1 = self.strokes.boundaries, self.theta[:, 1, 0]
+        b, j1 = self.first_strokes.boundaries, self.joint1
         return np.array([np.ptp(j1[self.window(lo, hi)]) for lo, hi in itertools.pairwise(b)])
 
     @property
     def sweep_contact(self) -> float:
         """Share of the time from the first stroke's departure to the last one's return (midline
         crossings) with the pad on the board; NaN before three strokes."""
-        s = self.strokes
+        s = self.first_strokes
         if s.count < N_STROKES:
             return float("nan")
         return float(self.in_contact[self.window(s.up[0], s.down[N_STROKES - 1])].mean())
@@ -167,7 +162,7 @@ class Rollout(TrialRecord):
         limit, each from one end to the other and back (a Joint1 swing of at least
         :data:`MIN_SWING_FRACTION` of the demonstrated 2 x amplitude), with the cleaner kept on the
         board (touching it for :data:`CONTACT_SHARE` of the sweeping), and no safety stop."""
-        if self.safety_stop is not None or self.strokes.count < N_STROKES:
+        if self.safety_stop is not None or self.first_strokes.count < N_STROKES:
             return False
         full = (self.stroke_swings >= MIN_SWING_FRACTION * 2 * STROKE_AMPLITUDE).all()
         return bool(full and self.sweep_contact >= CONTACT_SHARE)
@@ -279,7 +274,7 @@ class _FollowerLoop:
     def on_tick(self, sim: BilateralSim, k: int) -> bool:
         self.probe.on_tick(sim, k)
         self.leader.observe(k, _follower_state(self.ctrl, self.state))
-        self.joint1[k] = self.ctrl.theta[:, 1, 0]
+        self.joint1[k] = self.ctrl.theta[:, FOLLOWER, JOINT1]
         if not self.stop_when_done or (k + 1) % self._check_every:
             return False
         t = np.arange(k + 1) * sim.config.dt
@@ -422,7 +417,6 @@ def run_rollouts(
             time_limit=limit,
             wall_s=wall,
         )
-        r.features = state_features(r.time, r.follower_state)
         out.append(r)
     return out
 
@@ -433,7 +427,7 @@ def replay_leader(episode: Episode, fps: float = 0.0) -> Episode:
     The follower's law uses nothing of the leader but these channels, so this reproduces the
     demonstration's follower (a check that :class:`FollowerController` is the follower's half of
     the four-channel law, and that a policy predicting them exactly would succeed)."""
-    leader = episode.leader_state[:, None]  # (T, 1, 15)
+    leader = episode.leader[:, None]  # (T, 1, 15)
     start = initial_pose(-episode.plan.amplitude)
     parts = _closed_loop(
         [start],

@@ -283,7 +283,7 @@ def _showcase_job(checkpoint: str, dataset: str, settings: EvaluationSettings, r
 def _smooth_torque(r) -> np.ndarray:
     from ..plots.style import smooth
 
-    return smooth(r.tau[:, 1, 1:3], r.dt)
+    return smooth(r.press_torques, r.dt)
 
 
 def _git_state() -> dict:

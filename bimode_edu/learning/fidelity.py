@@ -32,6 +32,7 @@ from ..control.robot import N_JOINTS
 from ..data.dataset import POLICY_RATE_HZ, Demonstrations, at_policy_rate
 from ..task.demonstrator import PRESS_RAMP, SETTLE
 from ..task.directives import LEVELS, interpolate_command
+from ..task.record import JOINT1
 from .policy import TrainedPolicy
 
 #: Horizons (s after the state) of the displacement ratios.
@@ -186,7 +187,7 @@ def _measure(axis: str, chunk: np.ndarray, direction: np.ndarray) -> np.ndarray:
     press at its last step, minus the mean leader torque of Joint2 and Joint3 (Nm; positive
     presses, as the physical feature does)."""
     if axis == "temporal":
-        return direction * (chunk[:, -1, 0] - chunk[:, 0, 0])
+        return direction * (chunk[:, -1, JOINT1] - chunk[:, 0, JOINT1])  # angles come first
     return -chunk[:, -1, 2 * N_JOINTS + 1 : 2 * N_JOINTS + 3].mean(axis=1)
 
 

@@ -113,11 +113,7 @@ def plot_profiles(demos: Sequence, showcase: Mapping[str, dict]):
                     if d is None:
                         continue
                     t = d.time
-                    q = (
-                        d.follower[:, 0:3]
-                        if kind == "angle"
-                        else smooth(d.follower[:, 11:13], d.dt)
-                    )
+                    q = d.angles()[:, 0:3] if kind == "angle" else smooth(d.press_torques, d.dt)
                 else:
                     key = f"{yt:g},{yp:g}"
                     if key not in showcase:

@@ -9,7 +9,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..task.directives import FORCE_NAMES, LEVELS, SPEED_NAMES, nearest_level
-from ..task.metrics import detect_strokes, state_features
+from ..task.record import JOINT1
+from ..task.record import LEADER as LEADER_ARM
 from .style import smooth
 
 
@@ -26,23 +27,23 @@ def plot_rollout(rollout, demos: Sequence = (), title: str | None = None):
     fig, axes = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True)
     for i, d in enumerate(demos):
         kw = dict(color="0.6", lw=0.8, alpha=0.8, label="demonstrations" if i == 0 else None)
-        axes[0].plot(d.time, d.follower[:, 0], **kw)
-        tau = smooth(d.follower[:, 11:13], d.dt)
+        axes[0].plot(d.time, d.joint1, **kw)
+        tau = smooth(d.press_torques, d.dt)
         axes[1].plot(d.time, tau[:, 0], **kw)
         axes[1].plot(d.time, tau[:, 1], ls="--", **{**kw, "label": None})
     axes[0].plot(
         r.time,
-        r.theta[:, 0, 0],
+        r.angles(LEADER_ARM)[:, JOINT1],
         color="tab:orange",
         lw=0.8,
         ls=":",
         label="policy's leader reference",
     )
-    axes[0].plot(r.time, r.theta[:, 1, 0], color="tab:blue", lw=1.4, label="rollout follower")
-    strokes = detect_strokes(r.time, r.theta[:, 1, 0], n_max=3)
+    axes[0].plot(r.time, r.joint1, color="tab:blue", lw=1.4, label="rollout follower")
+    strokes = r.strokes(n_max=3)
     for k, (a, b) in enumerate(zip(strokes.boundaries[:-1], strokes.boundaries[1:], strict=True)):
         axes[0].axvspan(a, b, color="0.5" if k % 2 else "0.8", alpha=0.2, lw=0)
-    tau = smooth(r.tau[:, 1, 1:3], r.dt)
+    tau = smooth(r.press_torques, r.dt)
     axes[1].plot(r.time, tau[:, 0], color="tab:purple", lw=1.2, label="rollout Joint2")
     axes[1].plot(r.time, tau[:, 1], color="tab:brown", lw=1.2, ls="--", label="rollout Joint3")
     axes[0].set_ylabel("Joint1 (rad)")
@@ -71,14 +72,9 @@ def plot_adherence(rollouts: Sequence, demos: Sequence = ()):
     three strokes have no feature and are counted in the title. ``rollouts``: Rollouts, or an
     evaluation's rows (y_temp, y_phys, temporal, physical per rollout)."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    demo_rows = [
-        {"y_temp": d.labels[0], "y_phys": d.labels[1], **state_features(d.time, d.follower)}
-        for d in demos
-    ]
+    demo_rows = [{"y_temp": d.y_temp, "y_phys": d.y_phys, **d.features} for d in demos]
     roll_rows = [
-        r
-        if isinstance(r, Mapping)
-        else {"y_temp": r.labels[0], "y_phys": r.labels[1], **r.features}
+        r if isinstance(r, Mapping) else {"y_temp": r.y_temp, "y_phys": r.y_phys, **r.features}
         for r in rollouts
     ]
     for ax, key, label, unit in (

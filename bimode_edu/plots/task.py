@@ -11,8 +11,8 @@ import mujoco
 import numpy as np
 
 from ..control.robot import load_model
+from ..task import record
 from ..task.directives import FORCE_NAMES, SPEED_NAMES
-from ..task.metrics import detect_strokes
 from ..task.whiteboard import SCENE, TaskGeometry
 from .style import FOLLOWER, LEADER, level_colour, smooth
 
@@ -52,16 +52,16 @@ def plot_episode(episode, title: str | None = None):
     """One trial: Joint1 with the detected strokes, Joint2/3 RFOB torque, normal force, ink."""
     ep = episode
     t = ep.time
-    strokes = detect_strokes(t, ep.theta[:, 1, 0])
+    strokes = ep.strokes()
     fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
     ax = axes[0]
-    ax.plot(t, ep.theta[:, 0, 0], color=LEADER, label="leader")
-    ax.plot(t, ep.theta[:, 1, 0], color=FOLLOWER, ls="--", label="follower")
+    ax.plot(t, ep.angles(record.LEADER)[:, record.JOINT1], color=LEADER, label="leader")
+    ax.plot(t, ep.joint1, color=FOLLOWER, ls="--", label="follower")
     for k, (a, b) in enumerate(zip(strokes.boundaries[:-1], strokes.boundaries[1:], strict=True)):
         ax.axvspan(a, b, color="0.5" if k % 2 else "0.8", alpha=0.25, lw=0)
     ax.set_ylabel("Joint1 (rad)")
     ax.legend(loc="upper right", fontsize=8)
-    tau = smooth(ep.tau[:, 1, 1:3], ep.dt)
+    tau = smooth(ep.press_torques, ep.dt)
     axes[1].plot(t, tau[:, 0], color="tab:purple", label="Joint2")
     axes[1].plot(t, tau[:, 1], color="tab:brown", label="Joint3")
     axes[1].set_ylabel("follower RFOB\ntorque (Nm)")
@@ -90,7 +90,7 @@ def plot_speed_levels(episodes: Sequence, span: float = 6.0):
         y = ep.plan.y_temp
         ax.plot(
             ep.time - t0,
-            ep.theta[:, 1, 0],
+            ep.joint1,
             color=level_colour(y),
             label=f"{SPEED_NAMES.get(y, f'{y:g}')} (y_temp = {y:g})",
         )

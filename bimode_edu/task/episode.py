@@ -19,13 +19,15 @@ from ..control.robot import joint_limits
 from ..control.sim import BilateralSim, Recording, saturation_fraction, saturation_warnings
 from .demonstrator import ScriptedOperator, TrialPlan, plan_trial
 from .directives import LEVELS, grid_trials, speed_batches
+from .record import FOLLOWER, LEADER, Trial
 from .whiteboard import CONTACT_THRESHOLD, INK_EVERY, SCENE, BoardContact, initial_pose
 
 
 @dataclass(kw_only=True)
-class TrialRecord:
+class TrialRecord(Trial):
     """What one simulated trial recorded. Arrays are (T, 2, 5): time, arm (0 leader, 1 follower),
-    joint; unless noted. :class:`Episode` (a demonstration) and
+    joint; unless noted. The recorded states as (T, 15) and their named views:
+    :class:`~bimode_edu.task.record.Trial`. :class:`Episode` (a demonstration) and
     :class:`~bimode_edu.evaluation.rollout.Rollout` (the policy driving) add what started them."""
 
     time: np.ndarray  # (T,) s
@@ -52,12 +54,12 @@ class TrialRecord:
         return np.concatenate([self.theta[:, arm], self.velocity[:, arm], self.tau[:, arm]], axis=1)
 
     @property
-    def leader_state(self) -> np.ndarray:  # (T, 15)
-        return self.state(0)
+    def leader(self) -> np.ndarray:  # (T, 15)
+        return self.state(LEADER)
 
     @property
-    def follower_state(self) -> np.ndarray:  # (T, 15)
-        return self.state(1)
+    def follower(self) -> np.ndarray:  # (T, 15)
+        return self.state(FOLLOWER)
 
     @property
     def contact_normal(self) -> np.ndarray:
@@ -102,9 +104,12 @@ class Episode(TrialRecord):
     plan: TrialPlan  # directives, seed, the operator's drawn parameters and schedule
 
     @property
-    def labels(self) -> tuple[float, float]:
-        """(y_temp, y_phys)."""
-        return self.plan.y_temp, self.plan.y_phys
+    def y_temp(self) -> float:
+        return self.plan.y_temp
+
+    @property
+    def y_phys(self) -> float:
+        return self.plan.y_phys
 
     @property
     def seed(self) -> int:
@@ -114,6 +119,37 @@ class Episode(TrialRecord):
     def stroke_times(self) -> np.ndarray:
         """The operator's stroke boundaries (4,) s (ground truth; metrics detect their own)."""
         return self.plan.stroke_times
+
+    def summary(self) -> dict:
+        """What one demonstration did, in numbers: its directives and operator, the strokes the
+        detector finds and both features, the pad's contact per stroke, the ink wiped, how often
+        a command saturated, and what should not be trusted (``warnings``)."""
+        strokes = self.strokes()
+        return {
+            "y_temp": self.y_temp,
+            "y_phys": self.y_phys,
+            "seed": self.seed,
+            "operator": self.plan.to_dict(),
+            "strokes_detected": strokes.count,
+            "stroke_durations_s": strokes.durations.tolist(),
+            "temporal_feature_s": self.features["temporal"],
+            "physical_feature_nm": self.features["physical"],
+            "contact_fraction_per_stroke": self.stroke_contact(strokes.boundaries).tolist(),
+            "wiped_fraction": self.wiped_fraction,
+            "saturation_fraction": self.saturation_fraction(),
+            "warnings": self.warnings,
+            "simulated_s": float(self.time[-1]),
+        }
+
+    def summary_line(self) -> str:
+        """:meth:`summary` in one line, for a command or a widget's status."""
+        s = self.summary()
+        contact = min(s["contact_fraction_per_stroke"], default=float("nan"))
+        return (
+            f"{s['strokes_detected']} strokes of {s['temporal_feature_s']:.2f} s, physical "
+            f"feature {s['physical_feature_nm']:.3f} Nm; pad on the board {100 * contact:.1f} % "
+            f"of its least-touched stroke; ink wiped {100 * s['wiped_fraction']:.0f} %"
+        )
 
 
 class TaskProbe:

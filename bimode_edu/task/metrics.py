@@ -21,6 +21,7 @@ import numpy as np
 
 from ..runtime.repeatable import line_fit
 from .directives import AXES, N_STROKES
+from .record import ANGLE, JOINT1, PRESS, TORQUE
 
 #: Hysteresis of the crossing detector, as a fraction of the swing's half-range.
 HYSTERESIS = 0.25
@@ -127,23 +128,13 @@ def physical_feature(
             f"torque has shape {tau.shape}: expected (T, 2) or (T, 5), T = {len(time)}"
         )
     if tau.shape[1] == 5:
-        tau = tau[:, 1:3]
+        tau = tau[:, PRESS]
     if strokes.count < n:
         return float("nan")
     t = np.asarray(time)
     b = strokes.boundaries
     medians = [np.median(tau[(t >= b[k]) & (t < b[k + 1])], axis=0) for k in range(n)]
     return float(np.mean(medians))
-
-
-def episode_features(episode, n: int = N_STROKES) -> dict[str, float]:
-    """Both features and the stroke count of one recorded trial (follower channels only)."""
-    strokes = detect_strokes(episode.time, episode.theta[:, 1, 0])
-    return {
-        "strokes": strokes.count,
-        "temporal": temporal_feature(strokes, n),
-        "physical": physical_feature(episode.time, episode.tau[:, 1], strokes, n),
-    }
 
 
 def summarise_levels(rows: list[dict]) -> dict[str, dict[float, dict[str, float]]]:
@@ -175,20 +166,16 @@ def _level_stats(y: np.ndarray) -> dict[str, float]:
 # --------------------------------------------------------------------------------------------
 # Reference lines and directive-following errors (paper, "Evaluation Metrics", Eq. (MDE))
 # --------------------------------------------------------------------------------------------
-#: Column layout of a recorded state (T, 15): angle, velocity, torque of Joint1..Joint5.
-JOINT1_ANGLE, JOINT23_TORQUE = 0, slice(11, 13)
-
-
 def state_features(time: np.ndarray, follower: np.ndarray, n: int = N_STROKES) -> dict[str, float]:
     """Stroke count and both features of one trial from the follower's recorded state (T, 15)."""
     follower = np.asarray(follower)
     if follower.ndim != 2 or follower.shape[1] != 15:
         raise ValueError(f"follower state has shape {follower.shape}: expected (T, 15)")
-    strokes = detect_strokes(time, follower[:, JOINT1_ANGLE])
+    strokes = detect_strokes(time, follower[:, ANGLE][:, JOINT1])
     return {
         "strokes": strokes.count,
         "temporal": temporal_feature(strokes, n),
-        "physical": physical_feature(time, follower[:, JOINT23_TORQUE], strokes, n),
+        "physical": physical_feature(time, follower[:, TORQUE][:, PRESS], strokes, n),
     }
 
 

@@ -162,21 +162,12 @@ class WipingExplorer(_DirectiveSliders):
     def run(self, y_temp: float, y_phys: float, seed: int):
         from ..plots.task import plot_episode
         from ..task.episode import run_episode
-        from ..task.metrics import detect_strokes, physical_feature, temporal_feature
 
         start = time.perf_counter()
         ep = run_episode(y_temp, y_phys, seed, fps=self.fps)
         wall = time.perf_counter() - start
         self.last_episode = ep
-        strokes = detect_strokes(ep.time, ep.theta[:, 1, 0])
-        duration = temporal_feature(strokes)
-        feature = physical_feature(ep.time, ep.tau[:, 1], strokes)
-        contact = ep.in_contact[ep.window(strokes.boundaries[0], strokes.boundaries[-1])].mean()
-        status = (
-            f"{strokes.count} strokes, {duration:.2f} s each; physical feature {feature:.3f} Nm; "
-            f"pad on the board {100 * contact:.1f} % of the strokes; ink wiped "
-            f"{100 * ep.wiped_fraction:.0f} %; simulated {ep.time[-1]:.1f} s in {wall:.2f} s"
-        )
+        status = f"{ep.summary_line()}; simulated {ep.time[-1]:.1f} s in {wall:.2f} s"
         return ep, status, plot_episode(ep)
 
 
