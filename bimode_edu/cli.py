@@ -202,8 +202,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def teacher_forced_line(report: dict, preset: str) -> str:
     """One line of :func:`~bimode_edu.learning.fidelity.teacher_forced_report`: how chunks move and
-    how
-    strongly the commands decide them (not for the quick preset, whose policies are untrained;
+    how strongly the commands decide them (not for the quick preset, whose policies are untrained;
     "—" for a ratio over a near-zero demonstration, as in the results' table)."""
     import math
 
@@ -368,8 +367,7 @@ def _rollout_response(args, policy, dataset, options: dict, out: Path) -> tuple[
 
 def response_line(response: dict) -> str:
     """One line of :func:`~bimode_edu.evaluation.protocol.directive_response`: per axis the worst
-    point
-    and where, and the other directive's largest influence (units of R)."""
+    point and where, and the other directive's largest influence (units of R)."""
     return "; ".join(
         f"{name} directive: worst point {a['worst_error_R']:.3f} R at (directive, other) "
         f"{a['worst_at']}, influence of the other directive {a['worst_other_axis_R']:.3f} R"

@@ -1,6 +1,5 @@
 """Teacher-forced checks of what a policy predicts (bimode_edu.learning.fidelity): the measures on
-known
-predictors, and a trained chunk that must move like the recorded future."""
+known predictors, and a trained chunk that must move like the recorded future."""
 
 from __future__ import annotations
 

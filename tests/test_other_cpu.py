@@ -4,8 +4,8 @@ The test plays another x86-64 CPU in a subprocess with an empty cache: OpenBLAS'
 kernels (``OPENBLAS_CORETYPE``), numpy without its SIMD levels above the baseline
 (``NPY_DISABLE_CPU_FEATURES``) and torch's plain kernels (``ATEN_CPU_CAPABILITY=default``) — the
 knobs that made the same recipe collect other numbers before ``bimode_edu.runtime.repeatable``.
-There it
-collects the 45 demonstrations (which must be the published run's, number for number), runs the
+There it collects the 45 demonstrations (which must be the published run's, number for number),
+runs the
 README's main command on the published evaluations, and evaluates a published policy; a dataset
 of another seed is still refused.
 """

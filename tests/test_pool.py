@@ -1,6 +1,5 @@
 """Independent jobs in worker processes (bimode_edu.runtime.pool): results equal a run alone,
-progress
-reaches the parent's bar, errors surface in the parent."""
+progress reaches the parent's bar, errors surface in the parent."""
 
 from __future__ import annotations
 

@@ -1,6 +1,5 @@
 """Prompt, truthful stops (bimode_edu.runtime.interrupts, bimode_edu.runtime.pool): Ctrl-C, SIGTERM
-and a
-failing job stop the pool at once; the last line says exactly what was kept; nothing leaks.
+and a failing job stop the pool at once; the last line says exactly what was kept; nothing leaks.
 
 Every wait here is for a condition (a file, a line) under a generous limit, and every promptness
 bound is several times what a stop takes on a two-core machine at load average 5, so that the

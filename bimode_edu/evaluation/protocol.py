@@ -561,9 +561,8 @@ def evaluation_key(
     kind: str,
 ) -> str:
     """Key of an evaluation: what the policy does
-    (:func:`~bimode_edu.learning.policy.policy_digest`, the
-    same for a trained checkpoint and its published copy), the dataset, the settings and the
-    kind."""
+    (:func:`~bimode_edu.learning.policy.policy_digest`, the same for a trained checkpoint and its
+    published copy), the dataset, the settings and the kind."""
     text = json.dumps(
         {
             "policy": policy_digest(checkpoint),

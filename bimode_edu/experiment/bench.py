@@ -211,8 +211,7 @@ def _pool_throughput(seconds: float = 20.0) -> dict[str, float]:
 def _policy_timings(repeats: int) -> dict[str, float]:
     """cpu-preset policy: one training step (ms) with one intra-op thread (the canonical count of
     every training, :mod:`~bimode_edu.runtime.pool`) and with two, the training samples per second
-    of
-    one process with one thread, and one inference forward pass (ms) for 1 and 45 environments
+    of one process with one thread, and one inference forward pass (ms) for 1 and 45 environments
     (median of ``repeats`` x 20 calls)."""
     import torch
 

@@ -408,8 +408,7 @@ def _train_jobs(
 ) -> tuple[list[Job], set, dict[str, Path]]:
     """One pool job per (configuration, seed) of ``runs``, the runs already finished (in the
     cache or, unless ``retrain``, published: :func:`~bimode_edu.learning.train.ensure_policy`), and
-    each
-    job's checkpoint path by its key."""
+    each job's checkpoint path by its key."""
     steps = PRESETS[preset]["steps"]
     jobs, cached_runs, paths = [], set(), {}
     for name, s in runs:

@@ -116,8 +116,7 @@ class PolicyConfig:
     # direction and stalled the slow strokes). Fast / slow cruise: 65 % -> 88 % of demonstrated.
     velocity_scale_noise: float = 0.5
     # Radius shift (m, std; :mod:`bimode_edu.data.augment`): the follower's and the leader's
-    # Joint2-4
-    # angles moved together as if the trial were wiped at another radius, in training only.
+    # Joint2-4 angles moved together as if the trial were wiped at another radius, in training only.
     radius_shift: float = 0.004
     gate: str = "one_plus_alpha"  # residual gate of adaLN: "one_plus_alpha" (ours) or "alpha" (DiT)
     w_rec: float = 1.0  # loss weights (paper's Table I)

@@ -200,8 +200,7 @@ def train(
     ``report(step, note)`` is called as the run goes (a parent process's progress bar; the note
     is the latest training loss). On the CPU a run
     uses :data:`~bimode_edu.runtime.pool.THREADS` intra-op threads, alone or beside others, so that
-    a
-    seed fixes it wherever it runs.
+    a seed fixes it wherever it runs.
     """
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed = {seed!r}: expected a non-negative integer")
@@ -467,8 +466,7 @@ def _finish(run: _Run, train_set: ChunkDataset, normalizer: Normalizer, demos, o
 
 def _cpu_policy(model: BiModePolicy, normalizer: Normalizer, state: dict):
     """The :class:`~bimode_edu.learning.policy.TrainedPolicy` a rollout would make of a finished
-    run: a
-    CPU copy of the model in eval mode, with the checkpoint dict ``state`` so far."""
+    run: a CPU copy of the model in eval mode, with the checkpoint dict ``state`` so far."""
     cpu = BiModePolicy(model.config)
     cpu.load_state_dict({k: v.cpu() for k, v in model.state_dict().items()})
     cpu.eval()
@@ -531,8 +529,7 @@ def ensure_policy(
     """The checkpoint of this configuration and seed on the cached dataset: a finished run from
     the cache; else, unless ``retrain``, the published policy of the same configuration, seed and
     dataset (:func:`~bimode_edu.learning.policy.install_published`); else trained (or resumed, if a
-    run
-    was stopped) into the cache (:func:`policy_dir`), the same weights on the same machine."""
+    run was stopped) into the cache (:func:`policy_dir`), the same weights on the same machine."""
     dev = resolve_device(device)
     dataset = ensure_dataset(demos_per_condition, progress=progress)
     out = policy_dir(config, seed, dataset, dev)

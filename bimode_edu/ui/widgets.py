@@ -176,9 +176,9 @@ class DirectiveExplorer(_DirectiveSliders):
     and shows it against the demonstrations of the nearest level, in plots and in 3-D.
 
     ``policy`` is a checkpoint path or a :class:`~bimode_edu.learning.policy.TrainedPolicy`;
-    ``demos``
-    the demonstrations (``EpisodeData``) to compare with. ``last_rollout`` holds the latest
-    :class:`~bimode_edu.evaluation.rollout.Rollout`. Further keywords go to ``run_rollout``.
+    ``demos`` the demonstrations (``EpisodeData``) to compare with. ``last_rollout`` holds the
+    latest :class:`~bimode_edu.evaluation.rollout.Rollout`. Further keywords go to
+    ``run_rollout``.
     """
 
     def __init__(
