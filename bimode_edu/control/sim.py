@@ -153,9 +153,8 @@ class BilateralSim:
     ) -> None:
         """``controller``: the class of the 1 kHz law, built with (config, gravity, Jn, damping,
         n_envs); :class:`~bimode_edu.control.bilateral.FollowerController` when a policy is the
-        leader.
-        ``safety_stop``: an environment whose joints leave the physical range is stopped (its
-        physics frozen, the tick kept in :attr:`stopped_at`) instead of raising
+        leader. ``safety_stop``: an environment whose joints leave the physical range is stopped
+        (its physics frozen, the tick kept in :attr:`stopped_at`) instead of raising
         :class:`SimulationDiverged`, as a robot's safety stop would; the others go on."""
         if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs = {n_envs!r}: expected a positive integer")

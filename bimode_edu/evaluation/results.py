@@ -191,9 +191,9 @@ LEVERAGE_KIND = {"temporal": "cruise", "physical": "stroke"}
 
 def response_summary(responses: Sequence[dict]) -> dict:
     """Over seeds (:func:`~bimode_edu.evaluation.protocol.directive_response` of each), per axis:
-    the worst
-    point's |error| and the other axis's influence (mean ± std, and the largest, in units of R),
-    where each seed's worst point lies, and the curves' means and errors averaged over seeds."""
+    the worst point's |error| and the other axis's influence (mean ± std, and the largest, in
+    units of R), where each seed's worst point lies, and the curves' means and errors averaged
+    over seeds."""
     out = {}
     for axis in responses[0]:
         per_seed = [r[axis] for r in responses]

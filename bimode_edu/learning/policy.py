@@ -467,9 +467,9 @@ def read_published(folder: str | os.PathLike, expect: Mapping | None = None) -> 
 
 def install_published(name: str, preset: str, expect: Mapping | None = None) -> Path | None:
     """The checkpoint of the published policy ``name`` (a
-    :func:`~bimode_edu.learning.train.policy_dir`
-    name) as the cache keeps it (``published/NAME/checkpoint.pt``, written from the checked files
-    on first use), or None where no such policy is published."""
+    :func:`~bimode_edu.learning.train.policy_dir` name) as the cache keeps it
+    (``published/NAME/checkpoint.pt``, written from the checked files on first use), or None
+    where no such policy is published."""
     folder = find_published(name, preset)
     if folder is None:
         return None
