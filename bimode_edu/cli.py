@@ -12,6 +12,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from . import __version__
+from .runtime.presets import DEMOS_PER_CONDITION
 
 
 def _teleop(args: argparse.Namespace) -> int:
@@ -20,9 +21,8 @@ def _teleop(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .control.bilateral import BilateralConfig
     from .control.robot import load_model
-    from .control.teleop import check_push, free_motion, press
+    from .control.teleop import check_push, free_motion, press, teleop_record
     from .plots.teleop import plot_force_balance, plot_tracking
     from .runtime.files import check_output_dir, provenance, save_figure, write_json
     from .runtime.settings import quick_mode
@@ -50,20 +50,10 @@ def _teleop(args: argparse.Namespace) -> int:
             scene.save_html(out / name)
         finally:
             scene.close()
-    config = {k: v for k, v in asdict(BilateralConfig()).items() if not k.startswith("_")}
+    record = teleop_record(free, contact, args.push)
     write_json(
         out / "metrics.json",
-        {
-            "free_motion": {"window_s": free.window, **free.metrics},
-            "press": {"window_s": contact.window, "push_n": args.push, **contact.metrics},
-            "controller_config": config,
-            "warnings": [
-                f"{run.name}: {line}" for run in (free, contact) for line in run.recording.warnings
-            ],
-            "quick": quick,
-            "wall_s": time.perf_counter() - start,
-            **provenance(),
-        },
+        {**record, "quick": quick, "wall_s": time.perf_counter() - start, **provenance()},
     )
     print(
         f"wrote {', '.join([*figures, 'teleop_free.html', 'teleop_press.html', 'metrics.json'])} "
@@ -130,7 +120,9 @@ def _export_lerobot(args: argparse.Namespace) -> int:
 
     out = check_new_folder(args.out)  # before any work
     progress = not args.no_progress
-    demos = load_dataset(args.dataset or ensure_dataset(5, progress=progress))
+    demos = load_dataset(
+        args.dataset or ensure_dataset(DEMOS_PER_CONDITION["cpu"], progress=progress)
+    )
     start = time.perf_counter()
     bar = tqdm(total=len(demos), desc="export", unit="episode", disable=bar_disable(progress))
     try:
@@ -150,7 +142,8 @@ def _export_lerobot(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from .data.collect import ensure_dataset
     from .learning.model import PolicyConfig
-    from .learning.train import resolve_device, train
+    from .learning.policy import CHECKPOINT
+    from .learning.train import check_training_output, resolve_device, train
     from .runtime.files import check_output_dir
 
     overrides = {} if args.steps is None else {"steps": args.steps}
@@ -161,20 +154,16 @@ def _train(args: argparse.Namespace) -> int:
     device = resolve_device(args.device)
     out = check_output_dir(args.out or f"out/train/{args.config}-{args.preset}-s{args.seed}")
     resume = args.resume
-    if (out / "checkpoint.pt").exists() and not resume:
-        raise ValueError(
-            f"{out / 'checkpoint.pt'} exists: pass --resume to continue that run, "
-            "or choose another --out"
-        )
-    if resume and not (out / "checkpoint.pt").exists():
+    check_training_output(out, resume)  # before any work: a checkpoint there says how to go on
+    if resume and not (out / CHECKPOINT).exists():
         print(
-            f"bimode-edu train: --resume: {out} holds no checkpoint.pt, so nothing to resume; "
+            f"bimode-edu train: --resume: {out} holds no {CHECKPOINT}, so nothing to resume; "
             "training from step 0",
             file=sys.stderr,
         )
         resume = False
     dataset = args.dataset or ensure_dataset(
-        1 if args.preset == "quick" else 5, progress=not args.no_progress
+        DEMOS_PER_CONDITION[args.preset], progress=not args.no_progress
     )
     start = time.perf_counter()
     path = train(
@@ -196,43 +185,10 @@ def _train(args: argparse.Namespace) -> int:
         f"{summary['latent_accuracy']['per_sample']}, per demonstration "
         f"{summary['latent_accuracy']['per_demonstration']}; wrote {path}"
     )
-    print(teacher_forced_line(summary["teacher_forced"], config.preset))
+    from .evaluation import results
+
+    print(results.teacher_forced_line(summary["teacher_forced"], config.preset))
     return 0
-
-
-def teacher_forced_line(report: dict, preset: str) -> str:
-    """One line of :func:`~bimode_edu.learning.fidelity.teacher_forced_report`: how chunks move and
-    how strongly the commands decide them (not for the quick preset, whose policies are untrained;
-    "—" for a ratio over a near-zero demonstration, as in the results' table)."""
-    import math
-
-    from .evaluation.results import leverage_ratio
-
-    f = report["chunk_fidelity"]["by_speed"]
-    line = (
-        f"teacher-forced on the {report['on']} demonstrations: chunk displacement over recorded at "
-        "0.5 s by speed level " + ", ".join(f"{v}: {g['ratio_0.5s']:.2f}" for v, g in f.items())
-    )
-    if preset == "quick":
-        return line + " (the quick preset's command leverage means nothing: not shown)"
-    lev = report["directive_leverage"]
-    cruise = lev["temporal"]["cruise"]
-
-    def ratios(axis: str, kind: str) -> str:
-        values = {c: leverage_ratio(lev, axis, kind, c) for c in lev[axis][kind]["by_command"]}
-        return ", ".join(
-            f"{c}: {v:.2f}" if math.isfinite(v) else f"{c}: —" for c, v in values.items()
-        )
-
-    return (
-        line
-        + "; departure by speed command "
-        + ratios("temporal", "departure")
-        + "; press by force command "
-        + ratios("physical", "press")
-        + f"; cruise fast/slow {cruise['leverage']:.2f} (demonstrations "
-        f"{cruise['demonstrated_leverage']:.2f})"
-    )
 
 
 def _rollout(args: argparse.Namespace) -> int:
@@ -256,7 +212,9 @@ def _rollout(args: argparse.Namespace) -> int:
     options = {"execution": args.execution, "ensemble_m": args.ensemble_m}
     if args.time_limit is not None:
         options["time_limit"] = args.time_limit
-    dataset = load_dataset(args.dataset or ensure_dataset(5, progress=not args.no_progress))
+    dataset = load_dataset(
+        args.dataset or ensure_dataset(DEMOS_PER_CONDITION["cpu"], progress=not args.no_progress)
+    )
     if args.grid and args.response:
         raise ValueError("--grid and --response: choose one")
     run = _rollout_grid if args.grid else _rollout_response if args.response else _rollout_one
@@ -361,18 +319,10 @@ def _rollout_response(args, policy, dataset, options: dict, out: Path) -> tuple[
     save_figure(fig, out / "response.png")
     plt.close(fig)
     print(f"{len(rows)} rollouts in {wall:.0f} s, {sum(r['success'] for r in rows)} successes")
-    print(response_line(response))
+    from .evaluation import results
+
+    print(results.response_line(response))
     return {"rows": rows, "response": response}, "response.png, summary.json", wall
-
-
-def response_line(response: dict) -> str:
-    """One line of :func:`~bimode_edu.evaluation.protocol.directive_response`: per axis the worst
-    point and where, and the other directive's largest influence (units of R)."""
-    return "; ".join(
-        f"{name} directive: worst point {a['worst_error_R']:.3f} R at (directive, other) "
-        f"{a['worst_at']}, influence of the other directive {a['worst_other_axis_R']:.3f} R"
-        for name, a in (("force", response["physical"]), ("speed", response["temporal"]))
-    )
 
 
 def _rollout_one(args, policy, dataset, options: dict, out: Path) -> tuple[dict, str, float]:
@@ -467,8 +417,12 @@ def _evaluate(args: argparse.Namespace) -> int:
             f"MDE {m['mde_original']:.3f}"
         )
     print("; ".join(lines))
-    print(response_line(result["response"]))
-    print(teacher_forced_line(result["teacher_forced"], state["config"]["preset"]))
+    from .evaluation import results
+
+    print(results.response_line(result["response"]))
+    from .evaluation import results
+
+    print(results.teacher_forced_line(result["teacher_forced"], state["config"]["preset"]))
     print(f"wrote metrics.json, adherence.png, response.png to {out}/")
     return 0
 
@@ -565,13 +519,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-#: The training inputs against copycat policies (model.PolicyConfig), as ``train`` options;
-#: 0 for all three trains on the recorded inputs alone, as the paper does.
-TRAINING_INPUTS = {
-    "torque_noise": "std of the noise on the torque inputs in training (normalised; default 2)",
-    "velocity_scale_noise": "log-std of the velocity inputs' scale in training (default 0.5)",
-    "radius_shift": "std of the radius shift in training (m; default 0.004)",
-}
+#: The PolicyConfig fields ``train`` takes as options (their help is the fields' own); 0 for
+#: the three training inputs trains on the recorded inputs alone, as the paper does.
+TRAINING_INPUTS = ("torque_noise", "velocity_scale_noise", "radius_shift", "w_kl_u")
 
 
 def _count(minimum: int):
@@ -785,8 +735,13 @@ def _train_options(c: argparse.ArgumentParser) -> None:
     """train one policy configuration on the demonstrations"""
     c.add_argument("--seed", type=_count(0), default=0, help="training seed (default 0)")
     c.add_argument("--steps", type=_count(1), default=None, help="override the preset's steps")
-    for name, what in TRAINING_INPUTS.items():
-        c.add_argument(f"--{name.replace('_', '-')}", type=_non_negative, default=None, help=what)
+    from .learning.model import PolicyConfig
+
+    for name in TRAINING_INPUTS:
+        help_text = PolicyConfig.describe(name).replace("%", "%%")
+        c.add_argument(
+            f"--{name.replace('_', '-')}", type=_non_negative, default=None, help=help_text
+        )
     c.add_argument("--dataset", default=None, help="dataset folder (default: the cached one)")
     c.add_argument("--out", default=None, help="run folder (default out/train/CONFIG-PRESET-sSEED)")
     c.add_argument(

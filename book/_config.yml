@@ -1,6 +1,6 @@
 # Jupyter Book 1 (Sphinx + MyST-NB) configuration. Builds offline:
 #   jupyter-book build --warningiserror --nitpick --keep-going book/
-# with BIMODE_EDU_QUICK=1 for the notebooks' quick mode (CI), without it for their full outputs.
+# in full mode, as CI builds it (BIMODE_EDU_QUICK=1 would give the notebooks' quick outputs).
 title: bimode-edu
 author: bimode-edu contributors
 copyright: "2026"

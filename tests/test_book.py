@@ -141,7 +141,22 @@ def test_the_book_loads_its_extensions():
     extensions = config["sphinx"]["local_extensions"]
     assert set(extensions) == {"offline", "kernels", "cell_timing"}
     for name in extensions:
-        assert callable(_extension(name).setup)
+        app = _Recorder()
+        meta = _extension(name).setup(app)
+        assert meta["parallel_read_safe"] and meta["parallel_write_safe"], name
+        if name == "offline":  # what it must hook: the page context (no Thebe), the final check
+            assert {"html-page-context", "build-finished"} <= set(app.events), app.events
+
+
+class _Recorder:
+    """Stands in for Sphinx's app: remembers the events an extension connects to."""
+
+    def __init__(self) -> None:
+        self.events: list[str] = []
+
+    def connect(self, event: str, handler) -> None:
+        assert callable(handler)
+        self.events.append(event)
 
 
 EXECUTED = ROOT / "book" / "_build" / "jupyter_execute" / "notebooks"

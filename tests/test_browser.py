@@ -184,7 +184,7 @@ def test_the_directives_page_shows_policies_that_wipe(page, book_url):
     page.goto(f"{book_url}/notebooks/06_directives.html")
     text = page.locator("article").inner_text()
     if "(cpu) policies of training seeds (0, 1, 2)" not in text:
-        pytest.skip("the book was built in quick mode (as CI builds it): nothing here wipes")
+        _missing("the book was built in quick mode: nothing here wipes (CI builds it in full)")
     tsr = re.search(r"task success rate (\d+)%", text)
     assert tsr and int(tsr.group(1)) >= 90, tsr
     for speed, nominal in (("0.0", 6.0), ("0.5", 4.0), ("1.0", 2.0)):

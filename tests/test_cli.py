@@ -33,7 +33,9 @@ def test_bench_json(capsys):
     result = json.loads(capsys.readouterr().out)
     assert BENCH_KEYS <= set(result)
     for key in BENCH_KEYS:
-        assert result[key] > 0
+        assert 0 < result[key] < float("inf"), key
+    # What the numbers must say of each other: a controlled tick costs more than a raw one.
+    assert result["sim_steps_per_s_controlled"] < result["sim_steps_per_s_raw"]
     ratio = result["sim_steps_per_s_controlled"] / result["sim_steps_per_s_raw"]
     assert result["controller_overhead_ratio"] == pytest.approx(ratio)
 
@@ -43,7 +45,10 @@ def test_bench_rollout_timings(quick_run):
 
     result = rollout_timings(quick_run[1])
     assert {"rollout_1_wall_s", "rollout_45_wall_s"} <= set(result)
-    assert all(v > 0 for v in result.values())
+    # 45 rollouts side by side share the sim's batched ticks: far less than 45 x one rollout.
+    assert (
+        result["rollout_1_wall_s"] < result["rollout_45_wall_s"] < 45 * result["rollout_1_wall_s"]
+    )
 
 
 def test_ctrl_c_before_anything_was_kept_says_so_in_one_line(monkeypatch, capsys):

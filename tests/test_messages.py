@@ -130,7 +130,7 @@ def test_a_ratio_over_a_near_zero_demonstration_is_not_shown():
 
 
 def test_the_train_line_shows_no_leverage_it_cannot_mean():
-    from bimode_edu.cli import teacher_forced_line
+    from bimode_edu.evaluation.results import teacher_forced_line
 
     report = _leverage_report({"0": (0.0002, -0.12), "0.5": (0.05, 0.06), "1": (0.2, 0.19)})
     line = teacher_forced_line(report, "cpu")

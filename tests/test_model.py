@@ -158,5 +158,14 @@ def test_zu_is_inferred_and_kl_regularised_even_when_left_out_of_the_token():
     assert model.to_latent.weight.grad[5].abs().sum() > 0  # the z_u log-variance row
 
 
-def test_presets_exist():
-    assert set(PRESETS) == {"paper", "cpu", "quick"}
+def test_the_presets_grow_in_size_and_each_runs_a_training_step():
+    sizes = {}
+    for preset in PRESETS:
+        config = PolicyConfig.named("bimode", preset)
+        model = BiModePolicy(config)
+        sizes[preset] = sum(p.numel() for p in model.parameters())
+        if preset != "paper":  # a step of each small preset: shapes and a finite loss
+            out = losses(model, _batch(config))
+            assert torch.isfinite(out["loss"]), preset
+    assert sizes["quick"] < sizes["cpu"] < sizes["paper"]
+    assert 1e5 < sizes["cpu"] < 2e6  # "sized to train in minutes on two cores"

@@ -35,7 +35,11 @@ def test_scene_settings():
     idx = ArmIndex.of(m)
     assert idx.qpos.shape == (2, 5)
     np.testing.assert_allclose(m.actuator_ctrlrange[idx.actuator.ravel()], [[-4.1, 4.1]] * 10)
-    assert TORQUE_LIMIT == 4.1
+    # The controller's saturation is the actuators' range: a command beyond it would be clipped
+    # by MuJoCo where the recorded tau_ref says otherwise.
+    np.testing.assert_allclose(
+        m.actuator_ctrlrange[idx.actuator.ravel()], TORQUE_LIMIT * np.array([[-1, 1]] * 10)
+    )
     arm = m.dof_armature[idx.dof]
     assert ((arm >= 1e-3) & (arm <= 1e-2)).all(), "armature should be a geared motor's"
 

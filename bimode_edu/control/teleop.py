@@ -196,3 +196,22 @@ def cutoff_sweep(
         err = rec.tau[mask, 0, 1, 1:3] - rec.contact[mask, 0, 1:3]
         noise.append(float(_rms(err).max()))
     return {"cutoff_rad_s": list(cutoffs), "tracking_rms_rad": tracking, "rfob_noise_rms_nm": noise}
+
+
+def teleop_record(free: TeleopRun, contact: TeleopRun, push: float) -> dict:
+    """What the two teleoperation experiments measured, as ``bimode-edu teleop`` stores it: each
+    run's metrics over its window, the push (N), the controller's configuration, and every
+    warning the recordings raised."""
+    from dataclasses import asdict
+
+    from .bilateral import BilateralConfig
+
+    config = {k: v for k, v in asdict(BilateralConfig()).items() if not k.startswith("_")}
+    return {
+        "free_motion": {"window_s": free.window, **free.metrics},
+        "press": {"window_s": contact.window, "push_n": push, **contact.metrics},
+        "controller_config": config,
+        "warnings": [
+            f"{run.name}: {line}" for run in (free, contact) for line in run.recording.warnings
+        ],
+    }

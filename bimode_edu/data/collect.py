@@ -17,7 +17,6 @@ a resumed collection equals an uninterrupted one.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -29,8 +28,9 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..runtime.cache import DATASET_FORMAT, EPISODE_FORMAT, cache_dir
-from ..runtime.files import check_output_dir, file_lock, provenance, sha256_file, write_json
+from ..runtime import cache
+from ..runtime.cache import DATASET_FORMAT, EPISODE_FORMAT
+from ..runtime.files import check_output_dir, provenance, sha256_file, write_json
 from ..runtime.interrupts import keeping
 from ..runtime.pool import Job, run_jobs
 from ..runtime.repeatable import libraries
@@ -49,29 +49,21 @@ def config_hash() -> str:
     from ..task import demonstrator, whiteboard
 
     def constants(module) -> dict:
-        return {k: _plain(v) for k, v in vars(module).items() if k.isupper()}
+        return {k: v for k, v in vars(module).items() if k.isupper()}
 
     config = asdict(BilateralConfig())
-    blob = {
-        "episode_format": EPISODE_FORMAT,
-        "controller": {k: _plain(v) for k, v in config.items() if not k.startswith("_")},
-        "operator": constants(demonstrator),
-        "task": constants(whiteboard),
-        "assets": {
-            name: hashlib.sha256(asset_path(name).read_bytes()).hexdigest()
-            for name in ("omx_arm.xml", "cleaner.xml", "wiping_scene.xml")
-        },
-    }
-    text = json.dumps(blob, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def _plain(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    return value
+    return cache.digest(
+        {
+            "episode_format": EPISODE_FORMAT,
+            "controller": {k: v for k, v in config.items() if not k.startswith("_")},
+            "operator": constants(demonstrator),
+            "task": constants(whiteboard),
+            "assets": {
+                name: sha256_file(asset_path(name))
+                for name in ("omx_arm.xml", "cleaner.xml", "wiping_scene.xml")
+            },
+        }
+    )
 
 
 def trial_seed(base_seed: int, condition: int, repetition: int) -> int:
@@ -122,16 +114,14 @@ class CollectPlan:
 
     def key(self) -> str:
         """The dataset's identity: configuration hash plus this plan (names the cache folder)."""
-        text = json.dumps(
+        return cache.digest(
             {
                 "config": config_hash(),
                 "n": self.demos_per_condition,
                 "seed": self.seed,
                 "format": DATASET_FORMAT,
-            },
-            sort_keys=True,
+            }
         )
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _run_batch(trials: list[dict], out: str, chash: str, report=None) -> list[dict]:
@@ -200,9 +190,7 @@ def collect(
     out = Path(out)
     # Two collects into one folder take turns (a lock in the cache, keyed by the folder): the
     # second finds the first's episodes finished instead of simulating them again.
-    where = hashlib.sha256(str(out.resolve()).encode()).hexdigest()[:16]
-    lock = cache_dir("locks") / f"collect-{where}.lock"
-    with file_lock(lock, waiting=lambda: announce(f"another collect is writing {out}; waiting")):
+    with cache.lock("collect", out.resolve(), what=f"the demonstrations in {out}"):
         return _collect(out, plan, jobs, progress, report)
 
 
@@ -373,9 +361,8 @@ def ensure_dataset(
     """The folder of the dataset for this plan, collected (or finished) if not complete yet
     (``report``: as in :func:`collect`)."""
     plan = CollectPlan(demos_per_condition, seed)
-    folder = cache_dir("datasets") / plan.key()
-    manifest = folder / "manifest.json"
-    if not manifest.is_file():
+
+    def make(folder: Path) -> None:
         if progress:
             n = len(plan.trials())
             workers = jobs or os.cpu_count() or 1
@@ -385,4 +372,10 @@ def ensure_dataset(
                 "core(s); every later call reuses them (`bimode-edu collect` does it ahead)."
             )
         collect(folder, demos_per_condition, seed, jobs=jobs, progress=progress, report=report)
-    return folder
+
+    return cache.ensure("datasets", plan.key(), make, ready=dataset_ready)
+
+
+def dataset_ready(folder: Path) -> bool:
+    """Whether ``folder`` holds a finished collection (its manifest is written last)."""
+    return (folder / "manifest.json").is_file()

@@ -30,7 +30,6 @@ episodes' (so a constant directive's q01 reads 0.25 in the fixture). Both are va
 from __future__ import annotations
 
 import errno
-import hashlib
 import json
 import os
 import shutil
@@ -45,12 +44,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..control.robot import N_JOINTS
-from ..runtime.cache import cache_dir
+from ..runtime import cache
 from ..runtime.files import (
     DiskFullError,
     OutputLocationError,
     check_output_dir,
-    file_lock,
     sha256_file,
     write_json,
 )
@@ -314,9 +312,7 @@ def write_lerobot(
     frames = sum(len(r.state) for r in recordings)
     check_output_dir(out, need_bytes=int(frames * BYTES_PER_FRAME) + (1 << 20))
     out.parent.mkdir(parents=True, exist_ok=True)
-    where = hashlib.sha256(str(out.resolve()).encode()).hexdigest()[:16]
-    lock = cache_dir("locks") / f"export-{where}.lock"
-    with file_lock(lock, waiting=lambda: announce(f"another export is writing {out}; waiting")):
+    with cache.lock("export", out.resolve(), what=f"the LeRobot folder {out}"):
         for stale in out.parent.glob(f".{out.name}.*.tmp"):
             if stale.is_dir():  # no other export holds the lock: this one was killed
                 shutil.rmtree(stale, ignore_errors=True)
@@ -641,12 +637,11 @@ def _vector_or_scalar(table: pa.Table, name: str, path: Path) -> np.ndarray:
 
 
 def dataset_key(root: str | os.PathLike) -> str:
-    """The key of a LeRobot folder: a hash of its info.json and every Parquet file's SHA-256."""
+    """The key of a LeRobot folder: the digest of its info.json's and every Parquet file's SHA-256
+    (a folder's key names its bytes: it has no recipe of ours)."""
     root = Path(root)
-    h = hashlib.sha256((root / "meta" / "info.json").read_bytes())
-    for path in sorted(root.glob("**/*.parquet")):
-        h.update(f"{path.relative_to(root)}:{sha256_file(path)}".encode())
-    return h.hexdigest()[:16]
+    files = [root / "meta" / "info.json", *sorted(root.glob("**/*.parquet"))]
+    return cache.digest({str(p.relative_to(root)): sha256_file(p) for p in files})
 
 
 def read_lerobot(root: str | os.PathLike) -> tuple[dict, list[EpisodeData]]:

@@ -136,8 +136,8 @@ def write_episode(path: str | os.PathLike, episode, config_hash: str) -> Path:
         "ground_truth/wiped": episode.wiped,
     }
     # The file is built in memory (HDF5's core driver) and written in one go: on a full disk
-    # HDF5's own close fails inside the C library (we saw a segfault); a plain write fails cleanly.
-    # The image is byte for byte what HDF5 writes to disk directly.
+    # HDF5's own close can fail inside the C library, a plain write fails cleanly. The image is
+    # byte for byte what HDF5 writes to disk directly.
     f = h5py.File(f"{path.name}.in-memory", "w", driver="core", backing_store=False)
     try:
         for name, value in arrays.items():

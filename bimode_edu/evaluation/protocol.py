@@ -26,7 +26,6 @@ is measured against (:func:`check_checkpoint_matches`).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -44,6 +43,7 @@ from ..learning.policy import (
     load_checkpoint,
     policy_digest,
 )
+from ..runtime import cache
 from ..runtime.cache import EVALUATION_FORMAT, cache_dir
 from ..runtime.files import sha256_file, write_json
 from ..task.directives import AXES, LEVELS, speed_batches
@@ -563,17 +563,15 @@ def evaluation_key(
     """Key of an evaluation: what the policy does
     (:func:`~bimode_edu.learning.policy.policy_digest`, the same for a trained checkpoint and its
     published copy), the dataset, the settings and the kind."""
-    text = json.dumps(
+    return cache.digest(
         {
             "policy": policy_digest(checkpoint),
             "dataset": Path(dataset).name,
             "settings": asdict(settings),
             "kind": kind,
             "format": EVALUATION_FORMAT,
-        },
-        sort_keys=True,
+        }
     )
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def evaluation_path(
@@ -584,7 +582,7 @@ def evaluation_path(
 ) -> Path:
     """Where the cache keeps an evaluation of ``kind`` ("grid", "unseen")."""
     key = evaluation_key(checkpoint, dataset, settings, kind)
-    return cache_dir("evaluations") / f"{key}-{kind}.json"
+    return cache.path("evaluations", f"{key}-{kind}.json")
 
 
 def _cached(path: Path, compute, preset: str, published: bool) -> dict:
@@ -592,13 +590,14 @@ def _cached(path: Path, compute, preset: str, published: bool) -> dict:
     ``published``, the published evaluation of that name (the committed run's measurement of a
     published policy), read as it is and not copied into the cache; otherwise ``compute()``,
     written to ``path`` atomically."""
-    if path.is_file():
-        return json.loads(path.read_text())
-    result = find_published_evaluation(path.name, preset) if published else None
-    if result is None:
-        result = compute()
-        write_json(path, result)
-    return result
+    if not path.is_file() and published:
+        result = find_published_evaluation(path.name, preset)
+        if result is not None:
+            return result
+    cache.ensure(
+        "evaluations", path.name, lambda p: write_json(p, compute()), ready=lambda p: p.is_file()
+    )
+    return json.loads(path.read_text())
 
 
 def _preset(checkpoint: str | os.PathLike) -> str:

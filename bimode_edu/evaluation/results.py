@@ -3,6 +3,7 @@ as JSON and markdown, beside the paper's Table II (reported values, for comparis
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -488,3 +489,44 @@ def unseen_markdown(unseen: Sequence[dict]) -> str:
             f" | {_cell(spread([w['slope_ratio'] for w in with_u]))} |\n"
         )
     return out
+
+
+def teacher_forced_line(report: dict, preset: str) -> str:
+    """One line of :func:`~bimode_edu.learning.fidelity.teacher_forced_report`: how chunks move and
+    how strongly the commands decide them (not for the quick preset, whose policies are untrained;
+    "—" for a ratio over a near-zero demonstration, as in the results' table)."""
+    f = report["chunk_fidelity"]["by_speed"]
+    line = (
+        f"teacher-forced on the {report['on']} demonstrations: chunk displacement over recorded at "
+        "0.5 s by speed level " + ", ".join(f"{v}: {g['ratio_0.5s']:.2f}" for v, g in f.items())
+    )
+    if preset == "quick":
+        return line + " (the quick preset's command leverage means nothing: not shown)"
+    lev = report["directive_leverage"]
+    cruise = lev["temporal"]["cruise"]
+
+    def ratios(axis: str, kind: str) -> str:
+        values = {c: leverage_ratio(lev, axis, kind, c) for c in lev[axis][kind]["by_command"]}
+        return ", ".join(
+            f"{c}: {v:.2f}" if math.isfinite(v) else f"{c}: —" for c, v in values.items()
+        )
+
+    return (
+        line
+        + "; departure by speed command "
+        + ratios("temporal", "departure")
+        + "; press by force command "
+        + ratios("physical", "press")
+        + f"; cruise fast/slow {cruise['leverage']:.2f} (demonstrations "
+        f"{cruise['demonstrated_leverage']:.2f})"
+    )
+
+
+def response_line(response: dict) -> str:
+    """One line of :func:`~bimode_edu.evaluation.protocol.directive_response`: per axis the worst
+    point and where, and the other directive's largest influence (units of R)."""
+    return "; ".join(
+        f"{name} directive: worst point {a['worst_error_R']:.3f} R at (directive, other) "
+        f"{a['worst_at']}, influence of the other directive {a['worst_other_axis_R']:.3f} R"
+        for name, a in (("force", response["physical"]), ("speed", response["temporal"]))
+    )

@@ -390,8 +390,8 @@ def run_rollouts(
 
     started = _time.perf_counter()
     # One intra-op thread, as in the evaluation's workers: a forward pass every 10 ms is too small
-    # to share, and a second thread waiting for a busy core made a rollout 9 x slower on a loaded
-    # machine (10.8 s against 1.7 s; 1.2 s against 1.1 s on idle cores).
+    # to share, and a second thread waiting for a busy core slows a rollout many times over on a
+    # loaded machine (engineering notes).
     with torch_threads():
         parts = _closed_loop(
             [start_pose(seed) for _, _, seed in trials],

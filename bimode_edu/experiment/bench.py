@@ -34,6 +34,7 @@ from ..control.sim import BilateralSim
 from ..control.teleop import FREE_PITCH, FREE_TIP, free_motion, pose_for_tip
 from ..data.collect import ensure_dataset
 from ..data.dataset import export_lerobot, load_dataset
+from ..runtime import presets
 from ..task.episode import run_episode
 
 
@@ -140,7 +141,8 @@ def _simulation_rates(
 
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            collect(tmp, demos_per_condition=5, seed=0, progress=False)
+            n = presets.DEMOS_PER_CONDITION["cpu"]
+            collect(tmp, demos_per_condition=n, seed=0, progress=False)
             return time.perf_counter() - start
 
     raw_rate = _median_rate(raw, repeats)
@@ -284,7 +286,7 @@ def export_timings() -> dict[str, float]:
     """Seconds to export the 45 demonstrations as a LeRobotDataset v3.0 (at the policy's 100 Hz,
     through the training filters, and the 1 kHz recording) and to read the 100 Hz one back,
     with its size (MB). The dataset is loaded once, before the clocks start."""
-    demos = load_dataset(ensure_dataset(5, progress=False))
+    demos = load_dataset(ensure_dataset(presets.DEMOS_PER_CONDITION["cpu"], progress=False))
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for rate in (100, 1000):

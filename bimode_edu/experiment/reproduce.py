@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..data.collect import CollectPlan, ensure_dataset
+from ..data.collect import CollectPlan, dataset_ready, ensure_dataset
 from ..data.dataset import load_dataset
 from ..evaluation.protocol import (
     EvaluationSettings,
@@ -47,6 +47,7 @@ from ..evaluation.results import DISPLAY_NAMES, markdown, table, unseen_markdown
 from ..evaluation.rollout import run_rollouts
 from ..learning.model import PRESETS, PolicyConfig
 from ..learning.policy import (
+    CHECKPOINT,
     TrainedPolicy,
     find_published_evaluation,
     finished,
@@ -55,11 +56,11 @@ from ..learning.policy import (
     publish,
 )
 from ..learning.train import ensure_policy, policy_dir, published_key, resolve_device
+from ..runtime import cache, presets
 from ..runtime.cache import SHOWCASE_FORMAT, cache_dir, cache_root
 from ..runtime.files import (
     PACKAGE,
     atomic_write,
-    file_lock,
     provenance,
     save_figure,
     sha256_file,
@@ -72,11 +73,7 @@ from ..ui.viz import episode_scene
 
 #: Rollouts per condition and time limit of each preset's evaluation. The quick preset's policy
 #: trains for seconds and does not wipe; its short limit keeps CI fast while running every stage.
-EVALUATION = {
-    "quick": EvaluationSettings(seeds=1, time_limit=4.0, batch="all"),
-    "cpu": EvaluationSettings(seeds=5),
-    "paper": EvaluationSettings(seeds=5),
-}
+EVALUATION = {p: EvaluationSettings(**v) for p, v in presets.EVALUATION.items()}
 #: What the quick preset's numbers are (the first lines of its table.md).
 QUICK_NOTE = (
     "**Quick preset: a check that every stage runs, not a result.** Its policies train for "
@@ -85,7 +82,7 @@ QUICK_NOTE = (
     "`--preset cpu` for the experiment.\n\n"
 )
 #: Demonstrations per condition that each preset trains on.
-DEMOS_PER_CONDITION = {"quick": 1, "cpu": 5, "paper": 5}
+DEMOS_PER_CONDITION = presets.DEMOS_PER_CONDITION
 #: The showcase rollouts: the three speed directives at moderate force (angle profiles) and the
 #: three force directives at moderate speed (torque profiles, and one meshcat HTML each).
 SHOWCASE = ((0.0, 0.5), (1.0, 0.5), (0.5, 0.0), (0.5, 0.5), (0.5, 1.0))
@@ -108,8 +105,7 @@ class Experiment:
     published_evaluations: bool = False
 
     def __post_init__(self) -> None:
-        if self.preset not in PRESETS:
-            raise ValueError(f"preset {self.preset!r}: expected one of {sorted(PRESETS)}")
+        presets.check(self.preset)
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
             raise ValueError(f"seeds = {self.seeds!r}: expected a positive integer")
         resolve_device(self.device)
@@ -193,38 +189,44 @@ def _showcase(checkpoint: Path, dataset: Path, settings: EvaluationSettings, pro
     """Bi-MoDe rollouts at :data:`SHOWCASE` (cached): Joint2/3 traces and meshcat HTMLs."""
     kind = json.dumps([SHOWCASE_FORMAT, SHOWCASE_FPS, SHOWCASE])
     key = evaluation_key(checkpoint, dataset, settings, kind)
-    folder = cache_dir("evaluations") / f"{key}-showcase"
-    done = folder / "showcase.json"
-    if done.is_file():
-        return json.loads(done.read_text()), folder, True
-    policy = TrainedPolicy(checkpoint)
-    start = time.perf_counter()
-    rollouts = run_rollouts(
-        policy,
-        [(yt, yp, 0) for yt, yp in SHOWCASE],
-        fps=SHOWCASE_FPS,
-        progress=progress,
-        **settings.rollout_options(),
+    cached = cache.path("evaluations", f"{key}-showcase") / "showcase.json"
+    was_there = cached.is_file()
+
+    def make(folder: Path) -> None:
+        policy = TrainedPolicy(checkpoint)
+        start = time.perf_counter()
+        rollouts = run_rollouts(
+            policy,
+            [(yt, yp, 0) for yt, yp in SHOWCASE],
+            fps=SHOWCASE_FPS,
+            progress=progress,
+            **settings.rollout_options(),
+        )
+        traces = {}
+        for (yt, yp), r in zip(SHOWCASE, rollouts, strict=True):
+            every = max(1, int(round(0.005 / r.dt)))  # 200 Hz is plenty for a figure
+            traces[f"{yt:g},{yp:g}"] = {
+                "time": r.time[::every].tolist(),
+                "angle": r.angles()[::every, 0:3].tolist(),  # Joint1..3 (rad)
+                "torque": _smooth_torque(r)[::every].tolist(),
+                "features": r.features,
+                "success": r.success,
+            }
+            if yt == 0.5:
+                scene = episode_scene(r)
+                try:
+                    scene.save_html(folder / f"rollout_force_{yp:g}.html")
+                finally:
+                    scene.close()
+        wall = time.perf_counter() - start
+        write_json(
+            folder / "showcase.json", {"format": SHOWCASE_FORMAT, "traces": traces, "wall_s": wall}
+        )
+
+    folder = cache.ensure(
+        "evaluations", f"{key}-showcase", make, ready=lambda f: (f / "showcase.json").is_file()
     )
-    traces = {}
-    for (yt, yp), r in zip(SHOWCASE, rollouts, strict=True):
-        every = max(1, int(round(0.005 / r.dt)))  # 200 Hz is plenty for a figure
-        traces[f"{yt:g},{yp:g}"] = {
-            "time": r.time[::every].tolist(),
-            "angle": r.theta[::every, 1, 0:3].tolist(),  # Joint1..3 (rad)
-            "torque": _smooth_torque(r)[::every].tolist(),
-            "features": r.features,
-            "success": r.success,
-        }
-        if yt == 0.5:
-            scene = episode_scene(r)
-            try:
-                scene.save_html(folder / f"rollout_force_{yp:g}.html")
-            finally:
-                scene.close()
-    result = {"format": SHOWCASE_FORMAT, "traces": traces, "wall_s": time.perf_counter() - start}
-    write_json(done, result)
-    return result, folder, False
+    return json.loads((folder / "showcase.json").read_text()), folder, was_there
 
 
 def _run_key(name: str, seed: int) -> str:
@@ -323,7 +325,7 @@ def reproduce(
     with them are read: the committed run's table in seconds). Two runs of one preset at once take
     turns (a lock in the cache); the second reuses the first's work."""
     plan = Experiment(preset, seeds, device, jobs, retrain, published_evaluations)
-    with file_lock(cache_dir("locks") / f"reproduce-{preset}.lock"):
+    with cache.lock("reproduce", preset):
         return _run(plan, Path(out), progress, command)
 
 
@@ -394,7 +396,7 @@ def _dataset_stage(plan: Experiment, stages: _Stages, progress: bool):
         bar.n = done
         bar.refresh()
 
-    cached = (cache_dir("datasets") / CollectPlan(n_demos).key() / "manifest.json").is_file()
+    cached = dataset_ready(cache.path("datasets", CollectPlan(n_demos).key()))
     dataset = ensure_dataset(n_demos, progress=False, report=collected)
     demos = load_dataset(dataset)
     stages.item("dataset", demos.manifest.get("wall_s_this_run", 0.0), cached)
@@ -414,7 +416,7 @@ def _train_jobs(
     for name, s in runs:
         config = PolicyConfig.named(name, preset)
         out = policy_dir(config, s, dataset, device)
-        ckpt = out / "checkpoint.pt"
+        ckpt = out / CHECKPOINT
         if not finished(ckpt) and not retrain and device == "cpu":
             key = published_key(config, s, dataset)
             ckpt = install_published(out.name, preset, key) or ckpt
@@ -463,8 +465,8 @@ def _trainings_kept(jobs: list[Job], paths: dict[str, Path], steps: int):
 def checkpoint_path(entry: dict) -> Path:
     """Where this machine's cache keeps the checkpoint of one of ``provenance["checkpoints"]``'s
     entries: a training's folder, or a published policy's as installed."""
-    return cache_dir("published" if entry.get("published") else "policies") / (
-        entry["cache"] + "/checkpoint.pt"
+    return cache.path("published" if entry.get("published") else "policies", entry["cache"]) / (
+        CHECKPOINT
     )
 
 

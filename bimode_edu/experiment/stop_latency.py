@@ -250,5 +250,6 @@ _WARM = {"train quick": 2.0, "rollout": 8.0, "rollout --grid": 8.0, "evaluate": 
 
 def _dataset_key() -> str:
     from ..data.collect import CollectPlan
+    from ..runtime import presets
 
-    return CollectPlan(5, 0).key()
+    return CollectPlan(presets.DEMOS_PER_CONDITION["cpu"], 0).key()

@@ -10,8 +10,8 @@ torque of 5 joints), normalised.
 * Decoder (DETR style): k learned query (position) embeddings, one per chunk step; the residual
   stream starts from them rather than from zeros (a departure from DETR and ACT, see
   :meth:`BiModePolicy.decode`: with two memory tokens a zero start learns a flat chunk). Every
-  layer's output is used by the next and the LAST layer's feeds the action head (ACT returned the
-  first layer's: fixed).
+  layer's output is used by the next and the LAST layer's feeds the action head (a known pitfall
+  of ACT's original code is to return the first layer's).
 * adaLN-Zero (Factor A, ``decoder_conditioning``): one MLP maps z_c to a scale, shift and gate for
   each of the three sub-layers of every decoder layer; its output layer starts at zero, so at
   initialisation the modulated decoder computes exactly what the plain one does:
@@ -34,6 +34,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..runtime import presets
+
 #: The 2 x 2 ablation (paper, "Ablation Design"): (decoder_conditioning, use_zu).
 CONFIGURATIONS = {
     "baseline": (False, True),  # the action chunking baseline of Oishi et al.
@@ -41,109 +43,114 @@ CONFIGURATIONS = {
     "decoder-conditioned": (True, True),
     "bimode": (True, False),
 }
-#: Size presets: paper scale (a GPU configuration), the CPU default, and a tiny one for CI.
-PRESETS = {
-    "paper": dict(
-        d_model=512,
-        n_heads=8,
-        ffn=2048,
-        cvae_layers=4,
-        enc_layers=4,
-        dec_layers=4,
-        chunk=20,
-        batch_size=32,
-        steps=20000,
-    ),
-    "cpu": dict(
-        d_model=64,
-        n_heads=4,
-        ffn=256,
-        cvae_layers=2,
-        enc_layers=2,
-        dec_layers=3,
-        chunk=50,
-        batch_size=32,
-        steps=6000,
-        # The paper's 1e-4 is for its 51 M-parameter model; this 0.5 M one is still far from
-        # converged with it after 6000 steps (held-out L1 0.101 against 0.097, and chunks that
-        # move less; seed 0, bimode). Chosen on held-out demonstrations, never on the rollouts.
-        lr=3e-4,
-    ),
-    "quick": dict(
-        d_model=32,
-        n_heads=2,
-        ffn=64,
-        cvae_layers=1,
-        enc_layers=1,
-        dec_layers=2,
-        chunk=10,
-        batch_size=32,
-        steps=60,
-    ),
-}
+#: Size presets (:mod:`~bimode_edu.runtime.presets`, where every preset setting lives).
+PRESETS = presets.MODEL
+
+
+def _check_field(name: str, kind: str, value) -> None:
+    """One field against its annotation: whole numbers >= 1, finite numbers >= 0, booleans,
+    texts, positive widths; ``None`` only where the annotation allows it."""
+    if value is None and "None" in kind:
+        return
+    if kind == "bool":
+        ok, want = isinstance(value, bool), "True or False"
+    elif kind == "int":
+        ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
+        want = "a positive integer"
+    elif kind.startswith("float"):
+        ok = (
+            isinstance(value, (int, float))
+            and not isinstance(value, bool)
+            and math.isfinite(value)
+            and value >= 0
+        )
+        want = "a finite number >= 0"
+    elif kind == "str":
+        ok, want = isinstance(value, str), "a text"
+    else:  # tuple[int, ...]
+        ok = all(isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in value)
+        want = "positive widths"
+    if not ok:
+        raise ValueError(f"{name} = {value!r}: expected {want}")
+
+
+def _field(default, help: str, **kw):
+    """A :class:`PolicyConfig` field with its one-line description (``help``, shown by
+    :meth:`PolicyConfig.describe` and by the command line's options)."""
+    if isinstance(default, (list, tuple, dict)):
+        return field(default_factory=lambda: type(default)(default), metadata={"help": help, **kw})
+    return field(default=default, metadata={"help": help, **kw})
 
 
 @dataclass
 class PolicyConfig:
-    """Every hyper-parameter of one policy and its training; validated on construction."""
+    """Every setting of one policy and its training, in sections; each field has its one-line
+    description (:meth:`describe`), and every one is checked on construction.
 
-    decoder_conditioning: bool = True  # Factor A: z_c modulates every decoder layer (adaLN-Zero)
-    use_zu: bool = False  # Factor B: z_u joins z_c in the encoder's latent token
-    state_dim: int = 15  # follower angle, velocity, torque of 5 joints
-    action_dim: int = 15  # leader angle, velocity, torque of 5 joints
-    chunk: int = 20  # k: leader states predicted per step (100 Hz steps)
-    d_model: int = 64  # D: token width
-    n_heads: int = 4  # attention heads (divides d_model)
-    ffn: int = 256  # feed-forward width
-    cvae_layers: int = 2  # layers of the CVAE encoder
-    enc_layers: int = 2  # layers of the main encoder
-    dec_layers: int = 3  # layers of the decoder (all used)
-    latent_c: int = 2  # dimensions of z_c: one per modifier (temporal, physical)
-    latent_u: int = 1  # dimensions of z_u (inferred and KL-regularised even when not used)
-    head_widths: tuple[int, ...] = (3, 3)  # hidden widths of each modifier head
-    dropout: float = 0.1  # residual dropout on every sub-layer output during training
-    # Departures from the paper against copycat inputs (notebook 06, "Why the commands did not
-    # decide"; chosen on rollout start poses 100-104, training seed 0, never on the evaluation's):
-    # the follower's own torque and pace tell the press and the pace mid-stroke, and its posture
-    # names the demonstration, so a policy can copy them and ignore its command.
-    # Gaussian noise (std, normalised units) on the five reaction-torque inputs of the decoder
-    # path, in training only: mid-stroke, the strong - weak command difference moved the
-    # predicted press 11 % of the demonstrated difference without it, 100 % with it.
-    torque_noise: float = 2.0
-    # A log-normal scale exp(N(0, s^2)), one per sample, of the decoder path's velocity inputs in
-    # training: blurs how fast the follower moves, keeps which way (velocities average to zero
-    # over a trial, so the normalised values scale as the physical ones; additive noise hid the
-    # direction and stalled the slow strokes). Fast / slow cruise: 65 % -> 88 % of demonstrated.
-    velocity_scale_noise: float = 0.5
-    # Radius shift (m, std; :mod:`bimode_edu.data.augment`): the follower's and the leader's
-    # Joint2-4 angles moved together as if the trial were wiped at another radius, in training only.
-    radius_shift: float = 0.004
-    gate: str = "one_plus_alpha"  # residual gate of adaLN: "one_plus_alpha" (ours) or "alpha" (DiT)
-    w_rec: float = 1.0  # loss weights (paper's Table I)
-    w_kl: float = 0.3
-    # The KL weight of z_u alone (None: w_kl, the paper's one weight for the whole z). A study
-    # knob (notebook 07): below w_kl, z_u may carry what the demonstrations vary beyond the
-    # directives instead of collapsing to the prior.
-    w_kl_u: float | None = None
-    w_modi: float = 2.5
-    lr: float = 1e-4  # AdamW
-    weight_decay: float = 1e-4
-    batch_size: int = 64
-    steps: int = 6000  # optimisation steps of one training run
-    name: str = "bimode"
-    preset: str = "cpu"
-    extra: dict = field(default_factory=dict)
+    * **the ablation**: ``decoder_conditioning`` (Factor A), ``use_zu`` (Factor B);
+    * **architecture**: sizes of the CVAE encoder, main encoder and decoder, and of the latents;
+    * **training inputs**: departures from the paper against copycat inputs (``torque_noise``,
+      ``velocity_scale_noise``, ``radius_shift``; all 0: the paper's inputs);
+    * **loss and optimiser**: the paper's loss weights, AdamW, batch, steps;
+    * **identity**: the configuration's name and size preset.
+
+    :meth:`named` builds one of the four configurations at a preset
+    (:mod:`~bimode_edu.runtime.presets`)."""
+
+    # --- the ablation ------------------------------------------------------------------------
+    decoder_conditioning: bool = _field(
+        True, "Factor A: z_c modulates every decoder layer through adaLN-Zero"
+    )
+    use_zu: bool = _field(False, "Factor B: z_u joins z_c in the encoder's latent token")
+    # --- architecture ------------------------------------------------------------------------
+    state_dim: int = _field(15, "follower state: angle, velocity, torque of 5 joints")
+    action_dim: int = _field(15, "leader state predicted per chunk step (the same 15)")
+    chunk: int = _field(20, "k: leader states predicted per step (100 Hz steps)")
+    d_model: int = _field(64, "D: token width")
+    n_heads: int = _field(4, "attention heads (they divide d_model)")
+    ffn: int = _field(256, "feed-forward width")
+    cvae_layers: int = _field(2, "layers of the CVAE encoder")
+    enc_layers: int = _field(2, "layers of the main encoder")
+    dec_layers: int = _field(3, "layers of the decoder (the last one's output is used)")
+    latent_c: int = _field(2, "dimensions of z_c: one per modifier (temporal, physical)")
+    latent_u: int = _field(1, "dimensions of z_u (inferred and KL-regularised even when unused)")
+    head_widths: tuple[int, ...] = _field((3, 3), "hidden widths of each modifier head's MLP")
+    dropout: float = _field(0.1, "residual dropout on every sub-layer output in training")
+    gate: str = _field(
+        "one_plus_alpha", "adaLN's residual gate: one_plus_alpha (ours) or alpha (DiT's)"
+    )
+    # --- training inputs: departures from the paper against copycat inputs ---------------------
+    # The follower's own torque and pace tell the press and the pace mid-stroke, and its posture
+    # names the demonstration, so a policy can copy them and ignore its command (notebook 06;
+    # chosen on held-out start poses, never on the evaluation's: engineering notes).
+    torque_noise: float = _field(
+        2.0, "std of the Gaussian noise on the decoder's torque inputs in training (normalised)"
+    )
+    velocity_scale_noise: float = _field(
+        0.5, "log-std of a per-sample scale on the decoder's velocity inputs in training"
+    )
+    radius_shift: float = _field(
+        0.004, "std of the wiping radius a training sample is moved to (m; data.augment)"
+    )
+    # --- loss and optimiser (the paper's Table I, but lr) ------------------------------------
+    w_rec: float = _field(1.0, "weight of the L1 reconstruction loss")
+    w_kl: float = _field(0.3, "weight of the KL of z to N(0, I)")
+    w_kl_u: float | None = _field(
+        None, "weight of z_u's KL alone (unset: w_kl, the paper's one weight for all of z)"
+    )
+    w_modi: float = _field(2.5, "weight of the modifier heads' BCE")
+    lr: float = _field(1e-4, "AdamW learning rate")
+    weight_decay: float = _field(1e-4, "AdamW weight decay")
+    batch_size: int = _field(64, "samples per optimisation step")
+    steps: int = _field(6000, "optimisation steps of one training run")
+    # --- identity ------------------------------------------------------------------------------
+    name: str = _field("bimode", "the configuration: baseline, no-zu, decoder-conditioned, bimode")
+    preset: str = _field("cpu", "the size preset: quick, cpu or paper")
 
     def __post_init__(self) -> None:
         self.head_widths = tuple(self.head_widths)
-        positive = (
-            *("state_dim", "action_dim", "chunk", "d_model", "n_heads", "ffn", "cvae_layers"),
-            *("enc_layers", "dec_layers", "latent_c", "latent_u", "batch_size", "steps"),
-        )
-        for name in positive:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} = {value!r}: expected a positive integer")
+        for f in fields(self):
+            _check_field(f.name, f.type, getattr(self, f.name))
         if self.d_model % self.n_heads:
             raise ValueError(
                 f"d_model = {self.d_model} is not divisible by n_heads = {self.n_heads}"
@@ -156,36 +163,23 @@ class PolicyConfig:
             )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout = {self.dropout!r}: expected 0 <= dropout < 1")
-        if self.w_kl_u is not None and (
-            isinstance(self.w_kl_u, bool)
-            or not isinstance(self.w_kl_u, (int, float))
-            or not math.isfinite(self.w_kl_u)
-            or self.w_kl_u < 0
-        ):
-            raise ValueError(f"w_kl_u = {self.w_kl_u!r}: expected None or a finite number >= 0")
-        for name in (
-            "w_rec",
-            "w_kl",
-            "w_modi",
-            "lr",
-            "weight_decay",
-            "torque_noise",
-            "velocity_scale_noise",
-            "radius_shift",
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} = {value!r}: expected a finite number >= 0")
-        if any(w < 1 for w in self.head_widths):
-            raise ValueError(f"head_widths = {self.head_widths}: expected positive widths")
+        if self.name not in CONFIGURATIONS:
+            raise ValueError(f"name = {self.name!r}: expected one of {sorted(CONFIGURATIONS)}")
+        presets.check(self.preset)
+
+    @classmethod
+    def describe(cls, name: str) -> str:
+        """The one-line description of field ``name``, with its default at the cpu preset."""
+        f = {f.name: f for f in fields(cls)}[name]
+        default = presets.MODEL["cpu"].get(name, f.default)
+        return f.metadata["help"] + ("" if default is None else f" (default {default})")
 
     @classmethod
     def named(cls, name: str = "bimode", preset: str = "cpu", **overrides) -> PolicyConfig:
         """One of the four configurations at one size preset, e.g. ``named("baseline", "cpu")``."""
         if name not in CONFIGURATIONS:
             raise ValueError(f"configuration {name!r}: expected one of {sorted(CONFIGURATIONS)}")
-        if preset not in PRESETS:
-            raise ValueError(f"preset {preset!r}: expected one of {sorted(PRESETS)}")
+        presets.check(preset)
         conditioning, use_zu = CONFIGURATIONS[name]
         return cls(
             decoder_conditioning=conditioning,
@@ -196,14 +190,23 @@ class PolicyConfig:
         )
 
     def to_dict(self) -> dict:
+        """The configuration as stored in checkpoints and hashed into cache keys. It keeps the
+        layout of the published runs: a field newer than them (``w_kl_u``) is written only when
+        set, and the retired ``extra`` (an untyped escape hatch, always empty) is still written
+        empty, so that every stored configuration and every key keeps its value."""
         d = asdict(self)
         d["head_widths"] = list(self.head_widths)
-        if d["w_kl_u"] is None:  # a field newer than the published runs: written only when set,
-            del d["w_kl_u"]  # so that their stored configurations and cache keys stay the same
+        if d["w_kl_u"] is None:
+            del d["w_kl_u"]
+        d["extra"] = {}
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> PolicyConfig:
+        """A stored configuration (:meth:`to_dict`), checked: unknown fields are refused."""
+        d = dict(d)
+        if d.pop("extra", {}) not in ({}, None):
+            raise ValueError("policy config field 'extra' is retired: it must be empty")
         known = {f.name for f in fields(cls)}
         unknown = set(d) - known
         if unknown:

@@ -35,7 +35,8 @@ from safetensors.torch import load_file, save
 
 from ..control.robot import N_JOINTS, ArmIndex, joint_limits
 from ..data.dataset import Normalizer
-from ..runtime.cache import CHECKPOINT_FORMAT, PUBLISHED_FORMAT, cache_dir
+from ..runtime import cache
+from ..runtime.cache import CHECKPOINT_FORMAT, PUBLISHED_FORMAT
 from ..runtime.files import PACKAGE, atomic_write, sha256_file, write_json
 from ..task.directives import LEVELS, check_directive, interpolate_command
 from .model import BiModePolicy, PolicyConfig
@@ -205,6 +206,8 @@ def finished(path: str | os.PathLike) -> bool:
 
 #: A published policy's files, and the index beside them.
 WEIGHTS_FILE, CONFIG_FILE, INDEX_FILE = "model.safetensors", "config.json", "index.json"
+#: A training run's checkpoint (or a published policy's, as the cache keeps it), in its folder.
+CHECKPOINT = "checkpoint.pt"
 #: The folder, beside the published policies, of their evaluations (``KEY-KIND.json``).
 EVALUATIONS_DIR = "evaluations"
 #: What decides what a policy does, beside its weights: the checkpoint fields
@@ -474,7 +477,7 @@ def install_published(name: str, preset: str, expect: Mapping | None = None) -> 
     if folder is None:
         return None
     state = read_published(folder, expect)
-    path = cache_dir("published") / name / "checkpoint.pt"
+    path = cache.path("published", name) / CHECKPOINT
     if (
         finished(path)
         and load_checkpoint(path).get("published", {}).get("sha256")

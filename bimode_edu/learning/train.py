@@ -25,7 +25,8 @@ from tqdm.auto import tqdm
 from ..data.augment import RadiusShift
 from ..data.collect import ensure_dataset
 from ..data.dataset import ChunkDataset, Normalizer, at_policy_rate, load_dataset
-from ..runtime.cache import CHECKPOINT_FORMAT, cache_dir
+from ..runtime import cache, presets
+from ..runtime.cache import CHECKPOINT_FORMAT
 from ..runtime.files import check_output_dir, provenance, write_json
 from ..runtime.interrupts import check, keeping
 from ..runtime.pool import torch_threads
@@ -34,6 +35,7 @@ from ..task.directives import LEVELS, N_CONDITIONS, level_indices
 from .fidelity import directive_map, teacher_forced_report
 from .model import BiModePolicy, PolicyConfig, losses
 from .policy import (
+    CHECKPOINT,
     TrainedPolicy,
     _load_weights,
     _save,
@@ -71,8 +73,8 @@ def _device_of(model: BiModePolicy) -> torch.device:
 
 
 #: Validation uses every VAL_STRIDE-th held-out sample (every 80 ms): neighbouring 10 ms samples
-#: are nearly the same chunk. On two cpu-preset checkpoints the reconstruction loss over every
-#: 8th sample is within 1 % of the full pass, which took 23-38 s (10 per run); this one about 2 s.
+#: are nearly the same chunk, and the loss over every 8th is within 1 % of the full pass at a
+#: tenth of its cost (engineering notes).
 VAL_STRIDE = 8
 
 
@@ -206,9 +208,8 @@ def train(
         raise ValueError(f"seed = {seed!r}: expected a non-negative integer")
     dev = resolve_device(device)
     out = Path(out)
-    ckpt_path = out / "checkpoint.pt"
-    if ckpt_path.exists() and not resume:
-        raise ValueError(f"{ckpt_path} exists ({_describe_checkpoint(ckpt_path)})")
+    ckpt_path = out / CHECKPOINT
+    check_training_output(out, resume)
     check_output_dir(out, what="training output")
     demos = load_dataset(dataset_dir)
     train_set, val_set, header = _prepare(config, demos, episodes, seed, dev, dataset_dir)
@@ -300,6 +301,14 @@ class _Run:
         if dev.type == "cuda" and "cuda_rng" in state:
             torch.cuda.set_rng_state(state["cuda_rng"], dev)
         self.step, self.log, self.wall = state["step"], state["log"], state["wall_s"]
+
+
+def check_training_output(out: str | os.PathLike, resume: bool) -> None:
+    """Refuse, before any work, to train into a folder whose checkpoint is not to be resumed,
+    saying what it holds and how to go on."""
+    path = Path(out) / CHECKPOINT
+    if path.exists() and not resume:
+        raise ValueError(f"{path} exists ({_describe_checkpoint(path)})")
 
 
 def _describe_checkpoint(path: Path) -> str:
@@ -489,9 +498,6 @@ def policy_dir(
     """The cache folder of this configuration and seed trained on ``dataset``: keyed by the
     policy config, the seed, the dataset folder's key, the checkpoint format and, for an
     accelerator, the device type (a CPU run keeps the key it had before devices existed)."""
-    import hashlib
-    import json
-
     key = {
         "config": config.to_dict(),
         "seed": seed,
@@ -501,20 +507,13 @@ def policy_dir(
     kind = torch.device(device).type
     if kind != "cpu":
         key["device"] = kind
-    key_text = json.dumps(key, sort_keys=True)
-    key = hashlib.sha256(key_text.encode()).hexdigest()[:16]
-    return cache_dir("policies") / f"{config.name}-{config.preset}-{key}"
+    return cache.path("policies", f"{config.name}-{config.preset}-{cache.digest(key)}")
 
 
 def published_key(config: PolicyConfig, seed: int, dataset: str | os.PathLike) -> dict:
     """What a published policy must match to stand in for this training: the configuration,
     the seed and the dataset's key (the folder's name)."""
     return {"config": config.to_dict(), "seed": seed, "dataset_key": Path(dataset).name}
-
-
-#: A training step's wall time per preset (s, one thread on this project's two-core machine;
-#: the cpu preset's measured by ``reproduce``): for estimates only.
-STEP_S = {"quick": 0.02, "cpu": 0.15}
 
 
 def ensure_policy(
@@ -533,34 +532,39 @@ def ensure_policy(
     dev = resolve_device(device)
     dataset = ensure_dataset(demos_per_condition, progress=progress)
     out = policy_dir(config, seed, dataset, dev)
-    path = out / "checkpoint.pt"
+    path = out / CHECKPOINT
     if finished(path):
         return path
     if not retrain and dev.type == "cpu":
         published = install_published(out.name, config.preset, published_key(config, seed, dataset))
         if published is not None:
             return published
-    if path.is_file():
-        try:
-            load_checkpoint(path)
-        except ValueError:  # unreadable (e.g. cut off mid-write by an old version): start over
-            shutil.rmtree(out)
-    if progress:
-        per_step = STEP_S.get(config.preset) if dev.type == "cpu" else None
-        how_long = f", {about(per_step * config.steps)} on one core" if per_step else ""
-        why = "the cache has no finished run" + ("" if retrain else " and none is published")
-        announce(
-            f"{config.name} ({config.preset} preset, seed {seed}): {why} for this dataset, so it "
-            f"is trained first ({config.steps} steps{how_long}) into {out}; later calls reuse "
-            "it, and a stopped run resumes."
+
+    def make(folder: Path) -> None:
+        if path.is_file():
+            try:
+                load_checkpoint(path)
+            except ValueError:  # unreadable (e.g. cut off mid-write by an old version): anew
+                shutil.rmtree(folder)
+        if progress:
+            per_step = presets.STEP_S.get(config.preset) if dev.type == "cpu" else None
+            how_long = f", {about(per_step * config.steps)} on one core" if per_step else ""
+            why = "the cache has no finished run" + ("" if retrain else " and none is published")
+            announce(
+                f"{config.name} ({config.preset} preset, seed {seed}): {why} for this dataset, "
+                f"so it is trained first ({config.steps} steps{how_long}) into {folder}; later "
+                "calls reuse it, and a stopped run resumes."
+            )
+        train(
+            config,
+            dataset,
+            folder,
+            seed=seed,
+            resume=path.is_file(),
+            progress=progress,
+            device=dev,
+            report=report,
         )
-    return train(
-        config,
-        dataset,
-        out,
-        seed=seed,
-        resume=path.is_file(),
-        progress=progress,
-        device=dev,
-        report=report,
-    )
+
+    folder = cache.ensure("policies", out.name, make, ready=lambda f: finished(f / CHECKPOINT))
+    return folder / CHECKPOINT

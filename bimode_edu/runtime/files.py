@@ -9,7 +9,7 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -176,16 +176,27 @@ def write_json(path: str | os.PathLike, obj: Any, strict: bool = False) -> Path:
     )
 
 
-def _jsonable(obj: Any) -> Any:
-    import numpy as np
-
-    if isinstance(obj, np.ndarray):
+def plain(obj: Any) -> Any:
+    """``obj`` as plain JSON types: arrays and tensors as nested lists, numpy scalars as numbers,
+    paths as text, mappings (keys as text) and sequences recursively; anything else as it is.
+    The one normaliser of everything written as JSON or hashed into a key."""
+    if hasattr(obj, "tolist") and hasattr(obj, "shape"):  # numpy arrays and scalars, tensors
         return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
     if isinstance(obj, Path):
         return str(obj)
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+    if isinstance(obj, Mapping):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    return obj
+
+
+def _jsonable(obj: Any) -> Any:
+    """``json.dumps``'s ``default``: :func:`plain`, or a TypeError naming what cannot be."""
+    out = plain(obj)
+    if out is obj:
+        raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+    return out
 
 
 def provenance() -> dict[str, str | None]:

@@ -2,8 +2,9 @@
 their progress relayed to one bar in the parent.
 
 The trainings and evaluations of an experiment are independent, and at the cpu preset's size a
-second intra-op thread buys a training step only about 1.4 x, while a second process doing other
-work buys nearly 2 x. So the canonical thread count is one (:data:`THREADS`): every training and
+second intra-op thread buys a training step far less than a second process doing other work
+(the engineering notes measure both). So the canonical thread count is one (:data:`THREADS`):
+every training and
 every evaluation runs with one intra-op torch thread, whether in a worker or alone
 (:func:`torch_threads`), and its result depends on its configuration and seed only, not on what
 runs beside it.
