@@ -125,12 +125,18 @@ def latent_commands(model: BiModePolicy, data: ChunkDataset, posterior=None) -> 
     label y_s is 0, 0.5 and 1 (paper, "Inference"). ``posterior``: :func:`posterior_means` of
     ``data`` if already computed."""
     mu, lab, _ = posterior if posterior is not None else posterior_means(model, data)
-    out = torch.full((model.config.latent_c, len(LEVELS)), float("nan"))
-    for s in range(model.config.latent_c):
+    return level_medians(mu, lab)
+
+
+def level_medians(z: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """(S, 3): per constrained dimension s and level, the median of ``z[:, s]`` (N, S) over the
+    samples whose label ``labels[:, s]`` (N, S) is that level; NaN where none is."""
+    out = torch.full((z.shape[1], len(LEVELS)), float("nan"))
+    for s in range(z.shape[1]):
         for j, level in enumerate(LEVELS):
-            sel = (lab[:, s] - level).abs() < 1e-6
+            sel = (labels[:, s] - level).abs() < 1e-6
             if sel.any():
-                out[s, j] = mu[sel, s].median()
+                out[s, j] = z[sel, s].median()
     return out
 
 
