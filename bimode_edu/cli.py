@@ -681,6 +681,7 @@ def _commands() -> list[tuple]:
         ("evaluate", _evaluate, _evaluate_options, ("closed_loop", "progress")),
         ("reproduce", _reproduce, _reproduce_options, ("progress",)),
         ("bench", _bench, _bench_options, ()),
+        ("exercises", _exercises, _exercises_options, ()),
     ]
 
 
@@ -838,6 +839,53 @@ def _reproduce_options(c: argparse.ArgumentParser) -> None:
         help="read the evaluations published with the published policies instead of rolling "
         "them out again (the committed run's table in seconds; by default they are measured)",
     )
+
+
+def _exercises_options(c: argparse.ArgumentParser) -> None:
+    """the notebooks' exercises: list them, write the solved or the student notebooks, or grade
+    submitted notebooks"""
+    c.add_argument(
+        "action",
+        choices=["list", "solve", "student", "grade"],
+        help="list: every exercise and what it teaches; solve / student: write the notebooks "
+        "with every exercise solved / blank into --out; grade: run the NOTEBOOKs given and "
+        "report each exercise's check",
+    )
+    c.add_argument("notebooks", nargs="*", help="with grade: the submitted notebooks")
+    c.add_argument("--from", dest="source", default=None, help="notebook folder (default: ours)")
+    c.add_argument("--out", default=None, help="with solve / student: the folder to write into")
+    c.add_argument("--json", action="store_true", help="with grade: one JSON object")
+
+
+def _exercises(args: argparse.Namespace) -> int:
+    from .exercises import EXERCISES
+    from .exercises.notebooks import grade, write_versions
+    from .runtime.files import PACKAGE, check_output_dir
+
+    if args.action == "list":
+        for eid, ex in EXERCISES.items():
+            print(f"{eid:4s} {ex.kind:9s} {ex.title:45s} {ex.teaches}")
+        return 0
+    if args.action in ("solve", "student"):
+        if args.out is None:
+            raise ValueError(f"exercises {args.action}: --out FOLDER is needed")
+        source = Path(args.source) if args.source else PACKAGE.parent / "notebooks"
+        out = check_output_dir(args.out)
+        written = write_versions(source, out, solved=args.action == "solve")
+        what = "solved" if args.action == "solve" else "blank, as students get them"
+        print(f"wrote {len(written)} notebooks, every exercise {what}, to {out}/")
+        return 0
+    if not args.notebooks:
+        raise ValueError("exercises grade: give the submitted notebooks (NOTEBOOK ...)")
+    reports = [grade(n) for n in args.notebooks]
+    if args.json:
+        print(json.dumps(reports, indent=2))
+        return 0
+    for report in reports:
+        print(f"{report['notebook']}: {report['passed']} of {report['of']} exercises passed")
+        for eid, r in report["exercises"].items():
+            print(f"  {eid:4s} {r['status']:8s} {r['message']}")
+    return 0
 
 
 def _bench_options(c: argparse.ArgumentParser) -> None:

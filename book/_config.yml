@@ -39,6 +39,7 @@ sphinx:
   # MathJax is served from the book itself (sphinx-mathjax-offline), not from a CDN.
   extra_extensions: ["sphinx-mathjax-offline"]
   local_extensions:
+    exercises: _ext
     offline: _ext
     kernels: _ext
     cell_timing: _ext

@@ -1,4 +1,5 @@
-# Table of contents: the introduction, the eight notebooks (book/notebooks links to ../notebooks),
+# Table of contents: the introduction, the eight notebooks (book/notebooks: their solved versions,
+# written by _ext/exercises.py at each build),
 # the Results chapter rendering the committed full run in book/results/, and the reference pages
 # (engineering notes, command reference).
 format: jb-book
@@ -19,5 +20,6 @@ parts:
       - file: results
   - caption: Reference
     chapters:
+      - file: teaching
       - file: engineering
       - file: commands

@@ -139,7 +139,7 @@ def test_the_stall_report_signals_only_a_process_that_handles_sigusr1():
 def test_the_book_loads_its_extensions():
     config = yaml.safe_load((ROOT / "book" / "_config.yml").read_text())
     extensions = config["sphinx"]["local_extensions"]
-    assert set(extensions) == {"offline", "kernels", "cell_timing"}
+    assert set(extensions) == {"exercises", "offline", "kernels", "cell_timing"}
     for name in extensions:
         app = _Recorder()
         meta = _extension(name).setup(app)
@@ -178,3 +178,13 @@ def test_the_built_books_cells_print_no_python_warnings():
                 text = "".join(out.get("text", ""))
                 found += [f"{page.name}: {m}" for m in re.findall(r"\w+Warning: [^\n]*", text)]
     assert not found, found
+
+
+def test_the_teaching_page_lists_every_exercise_and_its_commands():
+    from bimode_edu.exercises import EXERCISES
+
+    page = (ROOT / "book" / "teaching.md").read_text()
+    for eid, ex in EXERCISES.items():
+        assert f"| {eid} |" in page and ex.title in page, eid
+    for command in ("exercises solve", "exercises student", "exercises grade", "exercises list"):
+        assert f"bimode-edu {command}" in page, command

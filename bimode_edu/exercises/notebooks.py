@@ -138,10 +138,16 @@ def grade(path: str | os.PathLike, timeout: int = 1200) -> dict:
     except Exception as err:
         raise ValueError(f"{path}: cannot be read as a notebook ({err})") from err
     expected = [eid for eid, _ in exercise_cells(nb)]
+    from ..ui.kernels import QuietKernelManager
+
     client = nbclient.NotebookClient(
-        nb, timeout=timeout, kernel_name="python3", allow_errors=True,
+        nb,
+        timeout=timeout,
+        kernel_name="python3",
+        allow_errors=True,
+        kernel_manager_class=QuietKernelManager,
         resources={"metadata": {"path": str(path.parent)}},
-    )  # fmt: skip
+    )
     client.execute()
     found = results_of(nb)
     exercises = {

@@ -18,33 +18,9 @@ the notebooks:
 
 from __future__ import annotations
 
-import os
-import uuid
-from pathlib import Path
-
 import jupyter_client
-from jupyter_client.manager import AsyncKernelManager
-from traitlets import CaselessStrEnum
 
-
-class BookKernelManager(AsyncKernelManager):
-    """A ``KernelManager`` over IPC that does not interrupt a kernel it is shutting down."""
-
-    transport = CaselessStrEnum(["tcp", "ipc"], default_value="ipc", config=True)
-
-    def _ip_default(self) -> str:
-        # An absolute socket path: jupyter_client's default for IPC is relative ("kernel-ipc"),
-        # and the kernel runs in the notebook's folder while this process does not.
-        from jupyter_core.paths import jupyter_runtime_dir
-
-        folder = Path(jupyter_runtime_dir())
-        folder.mkdir(parents=True, exist_ok=True)
-        return str(folder / f"book-{os.getpid()}-{uuid.uuid4().hex[:8]}-ipc")
-
-    async def _async_interrupt_kernel(self) -> None:
-        if self.shutting_down:  # the interrupt jupyter_client sends before every shutdown
-            return
-        await super()._async_interrupt_kernel()
+from bimode_edu.ui.kernels import QuietKernelManager as BookKernelManager
 
 
 def setup(app):
