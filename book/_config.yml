@@ -44,6 +44,8 @@ sphinx:
     kernels: _ext
     cell_timing: _ext
   config:
+    html_static_path: ["_static"]
+    html_css_files: ["fit.css"]
     html_show_copyright: false
     html_show_sphinx: false
     # A static page cannot run widget callbacks; without this MyST-NB would load require.js and the

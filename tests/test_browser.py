@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import http.server
 import io
+import json
 import os
 import re
 import secrets
@@ -419,3 +420,62 @@ def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
         time.sleep(0.5)
     _shot(cell, "lab_after")
     assert not page.external, f"fetched from the network: {sorted(set(page.external))}"
+
+
+def _explorer_data() -> dict:
+    """The explorer's data the book was built from: the published record of it."""
+    from bimode_edu.learning.policy import INDEX_FILE, published_dirs
+
+    root = next(p for p in published_dirs("cpu") if (p / INDEX_FILE).is_file())
+    index = json.loads((root / INDEX_FILE).read_text())
+    name = next(n for n in index["evaluations"] if n.endswith("-explorer.json"))
+    return json.loads((root / "evaluations" / name).read_text())
+
+
+@pytest.mark.parametrize("where", ["results.html", "notebooks/06_directives.html"])
+def test_the_static_sliders_show_each_points_stored_rollout(page, book_url, where):
+    """Without a kernel: each slider moved to several values, the numbers, the traces and the
+    top view change to that grid point's stored rollout; nothing is fetched from the network;
+    the page's first paint is measured."""
+    data = _explorer_data()
+    page.goto(f"{book_url}/{where}")
+    paint = page.evaluate(
+        "() => (performance.getEntriesByName('first-contentful-paint')[0] || {}).startTime"
+    )
+    frame = page.frame_locator("iframe.bimode-explorer").first
+    frame.locator("#bx-readout").wait_for(timeout=60_000)
+    seen_traces, seen_tops = set(), set()
+    for speed, force in ((0.5, 0.5), (1.0, 0.5), (0.0, 0.5), (0.25, 0.75), (0.75, 0.0), (1.0, 1.0)):
+        for name, value in (("speed", speed), ("force", force)):
+            slider = frame.locator(f"#bx-{name}")
+            slider.fill(str(value))
+            slider.dispatch_event("input")
+        stored = data["points"][f"{speed:g},{force:g}"]["features"]
+        shown_duration = float(frame.locator("#bx-duration").inner_text())
+        shown_press = float(frame.locator("#bx-press").inner_text())
+        assert shown_duration == pytest.approx(stored["temporal"], abs=0.006), (speed, force)
+        assert shown_press == pytest.approx(stored["physical"], abs=0.0006), (speed, force)
+        marker = frame.locator("#bx-point-physical").get_attribute("data-value")
+        assert float(marker) == pytest.approx(stored["physical"], abs=1e-4)
+        seen_traces.add(frame.locator("#bx-trace-joint1").get_attribute("d"))
+        seen_tops.add(_shot(frame.locator("#bx-top"), f"explorer_{speed:g}_{force:g}"))
+    assert len(seen_traces) == 6 and len(seen_tops) >= 5  # every point drew its own rollout
+    assert paint is not None and paint < 5_000, f"first paint after {paint} ms"
+    assert not page.errors, page.errors
+    assert not page.external, f"fetched from the network: {sorted(set(page.external))}"
+
+
+@pytest.mark.parametrize("where", ["results.html", "notebooks/06_directives.html"])
+def test_wide_tables_and_printed_lines_stay_within_the_page(page, book_url, where):
+    page.goto(f"{book_url}/{where}")
+    page.wait_for_load_state("load")
+    overflow = page.evaluate(
+        """() => [document.documentElement.scrollWidth, document.documentElement.clientWidth]"""
+    )
+    assert overflow[0] <= overflow[1] + 1, f"{where}: the page scrolls sideways ({overflow})"
+    wide = page.evaluate(
+        """() => [...document.querySelectorAll('article table, article pre')]
+            .filter(e => e.getBoundingClientRect().right > document.documentElement.clientWidth + 1)
+            .map(e => e.tagName + ': ' + e.innerText.slice(0, 60))"""
+    )
+    assert not wide, f"{where}: past the right edge: {wide}"

@@ -181,3 +181,38 @@ def test_a_published_evaluation_stands_in_for_its_policy_only(published, tmp_pat
     assert "\n" not in str(err.value)
     publish({folder.name: path}, folder.parent)  # a republish without it removes it
     assert not shipped.exists()
+
+
+def test_the_books_explorer_is_the_published_bimode_policys_grid():
+    """results/cpu/explorer.html carries the published explorer record, whose key names the
+    published Bi-MoDe seed 0 and the dataset, and whose rollouts at the trained levels agree with
+    that policy's published evaluation (start pose 0; a rollout's batch moves its last bits)."""
+    import re
+
+    from bimode_edu.evaluation.protocol import EvaluationSettings, evaluation_path
+    from bimode_edu.ui.explorer import GRID, explorer_key
+
+    root = ROOT / "book" / "results" / "cpu"
+    index = json.loads((root / "policies" / INDEX_FILE).read_text())
+    name = next(n for n in index["evaluations"] if n.endswith("-explorer.json"))
+    record = json.loads((root / "policies" / "evaluations" / name).read_text())
+    page = (root / "explorer.html").read_text()
+    embedded = json.loads(re.search(r"const D = (\{.*?\});\n", page, re.S).group(1))
+    assert embedded == record
+    assert sorted(record["points"]) == sorted(f"{a:g},{b:g}" for a in GRID for b in GRID)
+    bimode = next(
+        n for n, p in index["policies"].items() if p["configuration"] == "bimode" and p["seed"] == 0
+    )
+    folder = root / "policies" / bimode
+    dataset = Path(index["policies"][bimode]["dataset_key"])
+    settings = EvaluationSettings()
+    assert name == f"{explorer_key(folder, dataset, settings)}-explorer.json"
+    grid = evaluation_path(folder, dataset, settings, "grid").name
+    rows = json.loads((root / "policies" / "evaluations" / grid).read_text())["rows"]
+    for row in rows:
+        if row["seed"] != 0:
+            continue
+        stored = record["points"][f"{row['y_temp']:g},{row['y_phys']:g}"]["features"]
+        assert stored["strokes"] == row["strokes"]
+        assert stored["temporal"] == pytest.approx(row["temporal"], abs=0.4)
+        assert stored["physical"] == pytest.approx(row["physical"], abs=0.015)

@@ -69,6 +69,7 @@ from ..runtime.files import (
 from ..runtime.interrupts import covering, keeping
 from ..runtime.pool import THREADS, Job, default_workers, run_jobs
 from ..runtime.settings import announce, bar_disable
+from ..ui.explorer import ensure_explorer, explorer_html, explorer_key
 from ..ui.viz import episode_scene
 
 #: Rollouts per condition and time limit of each preset's evaluation. The quick preset's policy
@@ -282,6 +283,13 @@ def _showcase_job(checkpoint: str, dataset: str, settings: EvaluationSettings, r
     return result, str(folder), cached
 
 
+def _explorer_job(
+    checkpoint: str, dataset: str, settings: EvaluationSettings, published: bool, report=None
+):
+    """Worker: the static explorer's grid of rollouts of Bi-MoDe seed 0 (cached, or published)."""
+    return ensure_explorer(checkpoint, dataset, settings, published=published)
+
+
 def _smooth_torque(r) -> np.ndarray:
     from ..plots.style import smooth
 
@@ -347,7 +355,10 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
         plan, dataset, checkpoints, stages, progress
     )
     bar = stages.start("report", 1, progress)
-    record, files = _report(plan, demos, evaluations, unseen, show, show_dir, out / plan.preset)
+    explorer = next(v for k, v in published.items() if k.endswith("-explorer.json"))
+    record, files = _report(
+        plan, demos, evaluations, unseen, show, show_dir, explorer, out / plan.preset
+    )
     # The run's policies, published beside its results (weights only; policy.publish).
     policies = out / plan.preset / "policies"
     index = publish({p.parent.name: p for p in checkpoints.values()}, policies, published)
@@ -564,7 +575,8 @@ def _evaluate_stage(
     ]
     bimode = str(checkpoints[("bimode", 0)])
     showcase = Job("showcase", _showcase_job, (bimode, str(dataset), settings))
-    jobs = [*grid, *unseen_jobs, showcase]
+    explorer = Job("explorer", _explorer_job, (bimode, str(dataset), settings, published))
+    jobs = [*grid, *unseen_jobs, showcase, explorer]
 
     def stored(job: Job, kind: str) -> bool:
         """Whether the job's result is in the cache, or (``published``) published."""
@@ -574,13 +586,19 @@ def _evaluate_stage(
         )
 
     cached = {j.key for j in grid if stored(j, "grid")}
+    explorer_file = f"{explorer_key(bimode, dataset, settings)}-explorer.json"
+    if cache.path("evaluations", explorer_file).is_file() or (
+        published and find_published_evaluation(explorer_file, plan.preset) is not None
+    ):
+        cached.add("explorer")
     cached |= {j.key for j in unseen_jobs if stored(j, "unseen")}
     bar = stages.start("evaluate", len(grid), progress, total=len(jobs), desc="evaluate + unseen")
     measured: list[str] = []  # the jobs this run finished (each cached as it ends)
 
     def kept() -> str | None:
         n = len(measured)
-        what = f"{n} of the {len(jobs)} rollout studies (evaluations, unseen levels, showcase)"
+        studies = "evaluations, unseen levels, showcase, explorer"
+        what = f"{n} of the {len(jobs)} rollout studies ({studies})"
         return f"{what} in {cache_root()}" if n else None
 
     def ended(key: str, result) -> None:
@@ -605,6 +623,7 @@ def _evaluate_stage(
             f"unseen {_run_key(name, s)}"
         ]
     show, show_dir, show_cached = results["showcase"]
+    by_file[explorer_file] = results["explorer"]  # published beside the evaluations
     stages.finish("evaluate", bar)
     stages.beside(
         "unseen",
@@ -613,6 +632,7 @@ def _evaluate_stage(
         sum(j.key in cached for j in unseen_jobs),
     )
     stages.beside("showcase", "evaluate", [show["wall_s"]], int(show_cached))
+    stages.beside("explorer", "evaluate", [0.0], int("explorer" in cached))
     return evaluations, unseen, show, Path(show_dir), by_file
 
 
@@ -638,6 +658,7 @@ def _report(
     unseen: dict,
     show: dict,
     show_dir: Path,
+    explorer: dict,
     folder: Path,
 ) -> tuple[dict, dict]:
     """Table II's record, its markdown, the figures, the showcase's meshcat pages and
@@ -679,6 +700,8 @@ def _report(
     for fname, fig in figures.items():
         files[fname] = save_figure(fig, folder / fname)
         plt.close(fig)
+    # The sliders of the static book: every grid point one rollout (ui.explorer).
+    files["explorer.html"] = atomic_write(folder / "explorer.html", explorer_html(explorer))
     for html in sorted(show_dir.glob("rollout_force_*.html")):
         with open(html, "rb") as src:
             files[html.name] = atomic_write(folder / html.name, src.read())

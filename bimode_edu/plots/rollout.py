@@ -115,3 +115,22 @@ def plot_adherence(rollouts: Sequence, demos: Sequence = ()):
     fig.suptitle(f"{len(rollouts)} rollouts ({missing} without three strokes)", fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def plot_stored_point(point: dict, demo: dict | None = None):
+    """One of the static explorer's stored rollouts (ui.explorer): Joint1 and the press over
+    time, beside the nearest condition's demonstration (grey)."""
+    fig, axes = plt.subplots(2, 1, figsize=(9, 4.2), sharex=True)
+    for ax, field, label in ((axes[0], "joint1", "Joint1 (rad)"), (axes[1], "press", "press (Nm)")):
+        if demo is not None:
+            ax.plot(demo["t"], demo[field], color="0.6", lw=1.0, label="demonstration")
+        ax.plot(point["t"], point[field], color="tab:blue", lw=1.3, label="stored rollout")
+        ax.set_ylabel(label)
+    axes[1].set_xlabel("time (s)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    yt, yp = point["directive"]
+    axes[0].set_title(
+        f"published rollout at directives ({yt:g}, {yp:g}), start pose {point['seed']}"
+    )
+    fig.tight_layout()
+    return fig

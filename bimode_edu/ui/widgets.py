@@ -177,7 +177,10 @@ class DirectiveExplorer(_DirectiveSliders):
 
     ``policy`` is a checkpoint path or a :class:`~bimode_edu.learning.policy.TrainedPolicy`;
     ``demos`` the demonstrations (``EpisodeData``) to compare with. ``last_rollout`` holds the
-    latest :class:`~bimode_edu.evaluation.rollout.Rollout`. Further keywords go to
+    latest :class:`~bimode_edu.evaluation.rollout.Rollout`. ``precomputed``: the static
+    explorer's grid of this policy's rollouts (:func:`~bimode_edu.ui.explorer.ensure_explorer`):
+    a move onto one of its points shows that stored rollout at once, then this machine's own
+    when it is done (the status line says which is shown). Further keywords go to
     ``run_rollout``.
     """
 
@@ -190,14 +193,39 @@ class DirectiveExplorer(_DirectiveSliders):
         seed: int = 0,
         view: str | None = "live",
         fps: float = 15.0,
+        precomputed: dict | None = None,
         **rollout_kwargs,
     ) -> None:
         from ..learning.policy import TrainedPolicy
 
         self.policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
         self.demos, self.rollout_kwargs = list(demos), rollout_kwargs
+        self.precomputed = precomputed
         self.last_rollout = None
+        self.shown = None  # what the display shows: "precomputed" or "live"
         super().__init__(y_temp=y_temp, y_phys=y_phys, seed=seed, view=view, fps=fps)
+
+    def refresh(self) -> None:
+        """Show the stored rollout of this point, if the grid has one, then run this one."""
+        from ..plots.rollout import plot_stored_point
+        from .explorer import START_SEED, nearest_demonstration, point_of
+
+        yt, yp, seed = float(self.speed.value), float(self.force.value), int(self.seed.value)
+        point = None if self.precomputed is None else point_of(self.precomputed, yt, yp)
+        if point is not None and seed == START_SEED:
+            f = point["features"]
+            self.status.value = (
+                f"<b>showing the published rollout</b> at ({yt:g}, {yp:g}) from start pose "
+                f"{seed} (precomputed): {f['strokes']} strokes, {f['temporal'] or float('nan'):.2f}"
+                f" s each, physical feature {f['physical'] or float('nan'):.3f} Nm; "
+                "running this machine's rollout..."
+            )
+            demo = nearest_demonstration(self.precomputed, yt, yp)
+            self.plot.value = figure_png(plot_stored_point(point, demo))
+            self.shown = "precomputed"
+        super().refresh()
+        self.status.value = "<b>this machine's rollout (live):</b> " + self.status.value
+        self.shown = "live"
 
     def run(self, y_temp: float, y_phys: float, seed: int):
         from ..evaluation.rollout import run_rollout
