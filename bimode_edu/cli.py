@@ -437,6 +437,8 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     resolve_device(args.device)
     check_output_dir(args.out)
+    if args.study:
+        return _study(args)
     record = reproduce(
         args.preset,
         args.seeds,
@@ -473,6 +475,28 @@ def _reproduce(args: argparse.Namespace) -> int:
             "the evaluations of published policies are the published ones (read, not rolled out "
             "here); without --published-evaluations they are measured"
         )
+    return 0
+
+
+def _study(args: argparse.Namespace) -> int:
+    """``reproduce --study``: the training inputs as a factor, intervals, and z_u's KL weight."""
+    from .experiment.study import run_study
+
+    record = run_study(
+        args.preset,
+        args.out,
+        progress=not args.no_progress,
+        jobs=args.jobs,
+        published_evaluations=args.published_evaluations,
+        command="bimode-edu " + " ".join(sys.argv[1:]),
+    )
+    held = [c for c in record["claims"] if c["verdict"] == "holds"]
+    reversed_ = [c for c in record["claims"] if c["verdict"] == "reversed"]
+    print(
+        f"{len(record['claims'])} of the paper's comparisons, measured: {len(held)} hold, "
+        f"{len(reversed_)} reversed, the rest not resolved at {record['seeds']} seeds; wrote "
+        f"{args.out}/{args.preset}-study/ (study.md, study.json, effects.png, zu.png, evaluations)"
+    )
     return 0
 
 
@@ -838,6 +862,13 @@ def _reproduce_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="read the evaluations published with the published policies instead of rolling "
         "them out again (the committed run's table in seconds; by default they are measured)",
+    )
+    c.add_argument(
+        "--study",
+        action="store_true",
+        help="run the studies instead of the 2 x 2 ablation: the four configurations with our "
+        "training inputs and the paper's, 5 seeds each, with intervals; and z_u's KL weight "
+        "(46 trainings, about 5 h on two cores, of which 12 are the ablation's)",
     )
 
 

@@ -75,8 +75,8 @@ def test_another_cpu_collects_the_published_demonstrations_and_uses_the_policies
 
     # The README's main command, on the published evaluations, from an empty cache.
     out = tmp_path / "results"
-    run = _cli(["reproduce", "--preset", "cpu", "--seeds", "3", "--published-evaluations",
-                "--out", str(out)], env)  # fmt: skip
+    argv = ["reproduce", "--preset", "cpu", "--seeds", "3", "--published-evaluations"]
+    run = _cli([*argv, "--out", str(out)], env)
     assert run.returncode == 0, run.stderr[-3000:]
     assert "note:" not in run.stderr and "error" not in run.stderr, run.stderr[-3000:]
     ours = json.loads((out / "cpu" / "table.json").read_text())

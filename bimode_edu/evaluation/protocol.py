@@ -83,6 +83,8 @@ class EvaluationSettings:
     #: "speed": one batch of rollouts per speed directive (rollouts in a batch last about as
     #: long); "all": one batch (fewer ticks of Python overhead when every rollout is short).
     batch: str = "speed"
+    #: z_u at inference: "zero" (the paper's) or "prior" (drawn from N(0, I) at every query).
+    zu: str = "zero"
 
     def __post_init__(self) -> None:
         if isinstance(self.seeds, bool) or not isinstance(self.seeds, int) or self.seeds < 1:
@@ -95,12 +97,24 @@ class EvaluationSettings:
             raise ValueError(f"time_limit = {self.time_limit!r} s: expected a positive number")
         if self.batch not in ("speed", "all"):
             raise ValueError(f"batch = {self.batch!r}: expected 'speed' or 'all'")
+        if self.zu not in ("zero", "prior"):
+            raise ValueError(f"zu = {self.zu!r}: expected 'zero' or 'prior'")
 
     def rollout_options(self) -> dict:
         out = {"execution": self.execution, "ensemble_m": self.ensemble_m}
         if self.time_limit is not None:
             out["time_limit"] = self.time_limit
+        if self.zu != "zero":
+            out["zu"] = self.zu
         return out
+
+    def to_dict(self) -> dict:
+        """The settings as stored and hashed into evaluation keys: ``zu`` only when it is not
+        the paper's (a field newer than the published evaluations, whose keys stay)."""
+        d = asdict(self)
+        if d["zu"] == "zero":
+            del d["zu"]
+        return d
 
 
 # --------------------------------------------------------------------------------------------
@@ -477,7 +491,7 @@ def evaluate_policy(
         "config": policy.config.to_dict(),
         "train_seed": int(policy.checkpoint["seed"]),
         "dataset_key": demos.manifest["dataset_key"],
-        "settings": asdict(settings),
+        "settings": settings.to_dict(),
         "reference": {k: v.to_dict() for k, v in reference.items()},
         **success_rate(rows),
         "axes": axis_metrics(rows, reference),
@@ -567,7 +581,7 @@ def evaluation_key(
         {
             "policy": policy_digest(checkpoint),
             "dataset": Path(dataset).name,
-            "settings": asdict(settings),
+            "settings": settings.to_dict(),
             "kind": kind,
             "format": EVALUATION_FORMAT,
         }

@@ -190,9 +190,12 @@ class PolicyLeader:
         per_step: int,
         execution: str = DEFAULT_EXECUTION,
         m: float = ENSEMBLE_M,
+        zu_draws: np.random.Generator | None = None,
     ) -> None:
         self.policy, self.z_c, self.per_step = policy, z_c, per_step
         self.executor = ChunkExecutor(len(z_c), policy.chunk, execution, m)
+        # z_u at inference: 0 (the paper's), or a new draw from the prior N(0, I) at every query
+        self.zu_draws = zu_draws
         self.current = start.copy()  # (B, 15) the leader starts where the follower rests
         self.next = start.copy()
 
@@ -213,7 +216,11 @@ class PolicyLeader:
         if j:
             return
         if self.executor.wants_query(step):
-            self.executor.add(step, self.policy.predict(self._period.mean(axis=1), self.z_c))
+            z_u = None
+            if self.zu_draws is not None:
+                z_u = self.zu_draws.standard_normal((len(self.z_c), self.policy.config.latent_u))
+            state = self._period.mean(axis=1)
+            self.executor.add(step, self.policy.predict(state, self.z_c, z_u))
         self.next = self.executor.target(step + 1)
 
 
@@ -368,9 +375,12 @@ def run_rollouts(
     fps: float = 30.0,
     config: BilateralConfig | None = None,
     progress: bool = False,
+    zu: str = "zero",
 ) -> list[Rollout]:
     """Rollouts side by side, one batched policy forward per 10 ms; each trial is
-    (y_temp, y_phys, seed) with directives in [0, 1].
+    (y_temp, y_phys, seed) with directives in [0, 1]. ``zu``: z_u at inference, "zero" (the
+    paper's: the prior's mean) or "prior" (a draw from N(0, I) at every query, seeded by the
+    trials' seeds: the train/inference mismatch the paper's Factor B is about).
 
     A rollout ends once it has completed three strokes and the final hold, or at ``time_limit``
     (s; default 1.5 x the longest training demonstration). ``duration`` (s) instead runs every
@@ -385,8 +395,14 @@ def run_rollouts(
     ChunkExecutor(1, policy.chunk, execution, ensemble_m)  # bad options fail before the sim
     limit = _run_limit(policy, duration, time_limit)
 
+    if zu not in ("zero", "prior"):
+        raise ValueError(f"zu = {zu!r}: expected 'zero' or 'prior'")
+    draws = None
+    if zu == "prior":
+        draws = np.random.default_rng([0x20_75, *(int(s) for _, _, s in trials)])
+
     def make_leader(start, per_step):
-        return PolicyLeader(policy, z_c, start, per_step, execution, ensemble_m)
+        return PolicyLeader(policy, z_c, start, per_step, execution, ensemble_m, draws)
 
     started = _time.perf_counter()
     # One intra-op thread, as in the evaluation's workers: a forward pass every 10 ms is too small

@@ -23,7 +23,7 @@ import platform
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -372,7 +372,7 @@ def _run(plan: Experiment, out: Path, progress: bool, command: str | None) -> di
         "training_device": str(plan.device),
         "workers": plan.workers,
         "torch_threads_per_job": THREADS,
-        "evaluation": asdict(plan.settings),
+        "evaluation": plan.settings.to_dict(),
         # True: the evaluations were the published ones, read rather than measured in this run
         "published_evaluations": plan.published_evaluations,
         "dataset_key": demos.manifest["dataset_key"],
@@ -683,7 +683,7 @@ def _report(
     record.update(
         preset=plan.preset,
         seeds=list(range(plan.seeds)),
-        settings=asdict(plan.settings),
+        settings=plan.settings.to_dict(),
         dataset_key=demos.manifest["dataset_key"],
         unseen=[{k: u[k] for k in ("levels", "axes", "trained")} for u in unseen["bimode"]],
     )

@@ -47,6 +47,7 @@ def zu_mismatch(
     c = model.config
     mu, logvar = model.encode_posterior(b["state"], b["actions"], b["pad"])
     sigma = torch.exp(0.5 * logvar)
+    kl = -0.5 * (1 + logvar - mu.pow(2) - logvar.exp())  # (B, latent_c + latent_u)
     z = mu + torch.randn(mu.shape, generator=g) * sigma
     mu_c, mu_u = mu[:, : c.latent_c], mu[:, c.latent_c :]
     zeros = torch.zeros_like(mu_u)
@@ -67,4 +68,9 @@ def zu_mismatch(
         "shift": _l1(sampled_u, zero_u, valid),
         "zu_mean_abs": float(mu_u.abs().mean()),
         "zu_sigma": float(sigma[:, c.latent_c :].mean()),
+        # What z_u carries: its KL to the prior (0: the posterior is the prior, z_u collapsed),
+        # and how far its posterior mean moves from sample to sample (0: the same for all).
+        "kl_u": float(kl[:, c.latent_c :].sum(dim=1).mean()),
+        "kl_c": float(kl[:, : c.latent_c].sum(dim=1).mean()),
+        "zu_spread": float(mu_u.std(dim=0).mean()) if len(mu_u) > 1 else 0.0,
     }

@@ -483,9 +483,11 @@ class BiModePolicy(nn.Module):
         }
 
     @torch.no_grad()
-    def act(self, state, z_c):
-        """Inference: follower state (B, 15), latent command z_c (B, S) -> (B, k, 15); z_u = 0."""
-        z_u = torch.zeros(state.shape[0], self.config.latent_u, device=state.device)
+    def act(self, state, z_c, z_u=None):
+        """Inference: follower state (B, 15), latent command z_c (B, S) -> (B, k, 15); z_u = 0
+        (the paper's inference, the prior's mean) unless given (B, latent_u)."""
+        if z_u is None:
+            z_u = torch.zeros(state.shape[0], self.config.latent_u, device=state.device)
         return self.decode(state, z_c, z_u)
 
 

@@ -370,11 +370,14 @@ def _holds(path: Path, weights: Mapping[str, torch.Tensor], metadata: Mapping[st
 
 
 def published_dirs(preset: str) -> list[Path]:
-    """Where published policies of ``preset`` are looked for, in order: the installed package's
-    ``published/<preset>/`` (the wheel ships ``book/results/cpu/policies`` there) and, in a
-    source checkout, ``book/results/<preset>/policies/``."""
-    here = PACKAGE
-    return [here / "published" / preset, here.parent / "book" / "results" / preset / "policies"]
+    """Where published policies and evaluations of ``preset`` are looked for, in order: the
+    installed package's ``published/<preset>/`` (the wheel ships ``book/results/cpu/policies``
+    there) and, in a source checkout, ``book/results/<preset>/policies/``; then the same of the
+    preset's studies (``<preset>-study``: evaluations only)."""
+    here, out = PACKAGE, []
+    for name in (preset, f"{preset}-study"):
+        out += [here / "published" / name, here.parent / "book" / "results" / name / "policies"]
+    return out
 
 
 def find_published(name: str, preset: str) -> Path | None:
@@ -553,11 +556,16 @@ class TrainedPolicy:
         return interpolate_command(self.commands, (y_temp, y_phys), self.levels)
 
     @torch.no_grad()
-    def predict(self, state: np.ndarray, z_c: np.ndarray) -> np.ndarray:
+    def predict(
+        self, state: np.ndarray, z_c: np.ndarray, z_u: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Leader chunks (B, k, 15) for follower states (B, 15) and commands z_c (B, S); z_u 0
+        (the paper's inference) unless given (B, latent_u)."""
         n = self.normalizer
         s = torch.as_tensor(n.state(np.asarray(state)), dtype=torch.float32)
         z = torch.as_tensor(np.asarray(z_c), dtype=torch.float32)
-        return n.unaction(self.model.act(s, z).double().numpy())
+        u = None if z_u is None else torch.as_tensor(np.asarray(z_u), dtype=torch.float32)
+        return n.unaction(self.model.act(s, z, u).double().numpy())
 
     def check_scene(self, model: mujoco.MjModel, start: np.ndarray) -> None:
         """Refuse a checkpoint that does not fit the scene: joint count, and normalisation

@@ -1,0 +1,73 @@
+"""Figures of the studies (:mod:`~bimode_edu.experiment.study`): MDE with intervals by
+configuration and training inputs, and what z_u's KL weight does."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..evaluation.results import DISPLAY_NAMES
+
+INPUT_COLOURS = {"ours": "tab:blue", "paper": "tab:orange"}
+
+
+def plot_main_effects(record: dict):
+    """MDE of every configuration with its 95 % interval, with our training inputs and with the
+    paper's, one panel per axis: where the bars of two cells overlap, the study cannot tell
+    them apart."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    names = list(DISPLAY_NAMES)
+    for ax, axis in zip(axes, ("physical", "temporal"), strict=True):
+        for k, (inputs, rows) in enumerate(record["table"].items()):
+            x = np.arange(len(names)) + (k - 0.5) * 0.3
+            m = [rows[n][f"{axis} mde"] for n in names]
+            mean = np.array([v["mean"] for v in m])
+            lo = mean - np.array([v["ci"][0] for v in m])
+            hi = np.array([v["ci"][1] for v in m]) - mean
+            colour, label = INPUT_COLOURS[inputs], f"{inputs} training inputs"
+            ax.errorbar(x, mean, yerr=[lo, hi], fmt="o", capsize=3, color=colour, label=label)
+            for xi, v in zip(x, m, strict=True):
+                ax.plot([xi] * len(v["per_seed"]), v["per_seed"], ".", color="0.6", ms=3)
+        ax.set_xticks(range(len(names)), [DISPLAY_NAMES[n] for n in names], rotation=15)
+        ax.set_ylabel(f"{axis} MDE (lower is better)")
+        ax.set_ylim(bottom=0)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"MDE with 95 % intervals over {record['seeds']} training seeds and rollouts")
+    fig.tight_layout()
+    return fig
+
+
+def plot_zu(record: dict):
+    """Against z_u's KL weight: how much z_u carries (its KL to the prior, and how far its
+    posterior mean moves from sample to sample), and the temporal and physical MDE with z_u = 0
+    (the paper's inference) and with z_u drawn from the prior."""
+    zu = record["zu"]
+    w = np.array([z["w_kl_u"] for z in zu.values()])
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    for key, label, marker in (
+        ("kl_u", "KL of z_u (nats)", "o"),
+        ("zu_spread", "spread of its mean", "s"),
+    ):
+        for wi, z in zip(w, zu.values(), strict=True):
+            axes[0].plot(
+                [wi] * len(z["posterior"][key]), z["posterior"][key], marker, color="0.5", ms=4
+            )
+        axes[0].plot(
+            w, [np.mean(z["posterior"][key]) for z in zu.values()], marker + "-", label=label
+        )
+    axes[0].set(xscale="log", xlabel="w_kl_u", title="what z_u carries")
+    axes[0].legend(fontsize=8)
+    for ax, axis in zip(axes[1:], ("temporal", "physical"), strict=True):
+        for mode, colour in (("zero", "tab:blue"), ("prior", "tab:red")):
+            s = [z["mde"][mode][axis] for z in zu.values()]
+            mean = np.array([v["mean"] for v in s])
+            err = [mean - [v["ci"][0] for v in s], [v["ci"][1] for v in s] - mean]
+            label = "z_u = 0" if mode == "zero" else "z_u ~ prior"
+            x = w * (1.08 if mode == "prior" else 1.0)
+            ax.errorbar(x, mean, yerr=err, fmt="o-", capsize=3, color=colour, label=label)
+        ax.set(xscale="log", xlabel="w_kl_u", ylabel=f"{axis} MDE", title=f"{axis} adherence")
+        ax.set_ylim(bottom=0)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
