@@ -17,10 +17,14 @@ checks it):
 * ``learning``: the CVAE Transformer with adaLN-Zero (``model``), its training (``train``),
   checkpoints and published policies (``policy``), and its checks (``fidelity``, ``mismatch``);
 * ``evaluation``: the closed loop (``rollout``), the paper's evaluation of one policy
-  (``protocol``) and Table II from many (``results``);
+  (``protocol``), Table II from many (``results``) and intervals over seeds (``stats``);
 * ``plots``: one module of figures per subject, on one ``style``;
-* ``ui``: meshcat views (``viz``) and the notebooks' widgets (``widgets``);
-* ``experiment``: the whole run (``reproduce``) and the benchmarks (``bench``, ``stop_latency``);
+* ``ui``: meshcat views (``viz``), the notebooks' widgets (``widgets``), the static book's
+  explorer (``explorer``) and a quiet kernel manager (``kernels``);
+* ``exercises``: the notebooks' exercises, their checks and solutions (``cells``), and the
+  solved and student notebooks (``notebooks``);
+* ``experiment``: the whole run (``reproduce``), its studies (``study``) and the benchmarks
+  (``bench``, ``stop_latency``);
 * ``cli``, on top.
 """
 

@@ -435,6 +435,11 @@ def _reproduce(args: argparse.Namespace) -> int:
     from .learning.train import resolve_device
     from .runtime.files import check_output_dir
 
+    if args.study_seeds is not None and not args.study:
+        raise ValueError(
+            f"--study-seeds {args.study_seeds}: it sets the study's seeds; add --study "
+            "(the 2 x 2 ablation's seeds are --seeds)"
+        )
     resolve_device(args.device)
     check_output_dir(args.out)
     if args.study:
@@ -480,7 +485,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def _study(args: argparse.Namespace) -> int:
     """``reproduce --study``: the training inputs as a factor, intervals, and z_u's KL weight."""
-    from .experiment.study import run_study
+    from .experiment.study import STUDY_SEEDS, run_study
 
     record = run_study(
         args.preset,
@@ -489,6 +494,7 @@ def _study(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         published_evaluations=args.published_evaluations,
         command="bimode-edu " + " ".join(sys.argv[1:]),
+        seeds=STUDY_SEEDS if args.study_seeds is None else args.study_seeds,
     )
     held = [c for c in record["claims"] if c["verdict"] == "holds"]
     reversed_ = [c for c in record["claims"] if c["verdict"] == "reversed"]
@@ -589,11 +595,18 @@ _non_negative = _number("a finite number >= 0", positive=False)
 
 
 def _existing(path: str, what: str) -> Path:
-    """``path`` if it is a file; otherwise a one-line refusal naming the option."""
-    if not Path(path).is_file():
-        state = "is a folder" if Path(path).is_dir() else "does not exist"
-        raise ValueError(f"{what} {path}: {state}; expected a checkpoint file (checkpoint.pt)")
-    return Path(path)
+    """``path`` if it is a checkpoint file or a published policy's folder (``model.safetensors``
+    and ``config.json``); otherwise a one-line refusal naming the option."""
+    from .learning.policy import WEIGHTS_FILE
+
+    where = Path(path)
+    if where.is_file() or (where.is_dir() and (where / WEIGHTS_FILE).is_file()):
+        return where
+    state = "is a folder without a policy" if where.is_dir() else "does not exist"
+    raise ValueError(
+        f"{what} {path}: {state}; expected a checkpoint file (checkpoint.pt) or a published "
+        f"policy's folder (with {WEIGHTS_FILE})"
+    )
 
 
 def _directive(name: str):
@@ -868,7 +881,15 @@ def _reproduce_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="run the studies instead of the 2 x 2 ablation: the four configurations with our "
         "training inputs and the paper's, 5 seeds each, with intervals; and z_u's KL weight "
-        "(46 trainings, about 5 h on two cores, of which 12 are the ablation's)",
+        "(46 trainings, about 7 h on two cores, of which 12 are the ablation's, published)",
+    )
+    c.add_argument(
+        "--study-seeds",
+        type=_count(1),
+        default=None,
+        metavar="N",
+        help="with --study: training seeds per cell (default 5); 1 is a first look in about "
+        "1.5 h (6 trainings beyond the published; its intervals cover rollouts only)",
     )
 
 

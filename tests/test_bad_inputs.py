@@ -188,7 +188,7 @@ def _reads_or_refuses(root: Path, tmp: Path) -> None:
 def test_any_info_json_is_read_or_refused_in_one_line(tmp_path_factory, key, value, drop):
     tmp = tmp_path_factory.mktemp("info")
     root = _copy(tmp)
-    _info(root, lambda i: i.pop(key) if drop else i.update({key: value}))
+    _info(root, lambda i: i.pop(key, None) if drop else i.update({key: value}))
     _reads_or_refuses(root, tmp)
 
 

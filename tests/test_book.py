@@ -45,7 +45,9 @@ def test_the_toc_holds_every_notebook_and_the_results():
     notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
     assert [f"notebooks/{n}" for n in notebooks] == [f for f in files if f.startswith("notebooks/")]
     assert len(notebooks) == 8 and "results" in files and toc["root"] == "intro"
-    assert (ROOT / "book" / "notebooks").resolve() == (ROOT / "notebooks").resolve()
+    # book/notebooks/ is written at each build, the notebooks with their exercises solved
+    config = yaml.safe_load((ROOT / "book" / "_config.yml").read_text())
+    assert "exercises" in config["sphinx"]["local_extensions"]
     for name in ("table.md", "adherence.png", "rollout_force_0.5.html", "provenance.json"):
         assert (ROOT / "book" / "results" / "cpu" / name).is_file(), name
 
@@ -63,7 +65,7 @@ def test_book_kernels_run_over_ipc_and_are_not_interrupted_at_shutdown():
     async def interrupt(self):
         sent.append(self.shutting_down)
 
-    parent = kernels.AsyncKernelManager
+    parent = kernels.BookKernelManager.__mro__[1]  # jupyter_client's AsyncKernelManager
     original = parent._async_interrupt_kernel
     parent._async_interrupt_kernel = interrupt
     try:

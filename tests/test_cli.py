@@ -155,8 +155,9 @@ def test_train_cli_quick_run(small, tmp_path, capsys):
     assert main([*args, "--no-progress"]) == 0
     assert "latent levels recovered" in capsys.readouterr().out
     assert (out / "checkpoint.pt").is_file() and (out / "losses.json").is_file()
-    assert main([*args, "--no-progress"]) == 2  # exists: needs --resume
-    assert "--resume" in capsys.readouterr().err
+    assert main([*args, "--no-progress"]) == 2  # a finished run is not trained over
+    err = capsys.readouterr().err
+    assert "a finished run" in err and "--out" in err and str(out) in err
 
 
 def test_train_cli_sets_the_training_inputs_and_refuses_bad_ones(small, tmp_path, capsys):
@@ -199,7 +200,7 @@ def test_provenance_names_the_commit_a_wheel_was_built_from(tmp_path, monkeypatc
     package = tmp_path / "site-packages" / "bimode_edu"
     package.mkdir(parents=True)
     (package / "_commit.txt").write_text("0123abcd dirty\n")
-    monkeypatch.setattr(files, "__file__", str(package / "files.py"))
+    monkeypatch.setattr(files, "PACKAGE", package)
     monkeypatch.chdir(tmp_path)  # not a checkout either
     assert files.provenance()["git_commit"] == "0123abcd"
     (package / "_commit.txt").unlink()

@@ -305,3 +305,40 @@ def test_a_wrong_then_a_right_answer_in_a_kernel(tmp_path):
     )
     assert "Hint:" in shown(run.cells[1])
     assert "✓ Exercise 1.1" in shown(run.cells[2])
+
+
+def _names(source: str) -> tuple[set[str], set[str]]:
+    """(names the code reads, names it binds), from its syntax tree."""
+    import ast
+
+    tree = ast.parse(source)
+    read, bound = set(), set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name):
+            (read if isinstance(node.ctx, ast.Load) else bound).add(node.id)
+        elif isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            bound.add(node.name)
+        elif isinstance(node, ast.arg):
+            bound.add(node.arg)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            bound.update((a.asname or a.name).split(".")[0] for a in node.names)
+    return read, bound
+
+
+def test_every_solution_reads_only_what_the_cells_above_it_define():
+    """The solved notebook runs top to bottom: a solution that reads a later cell's variable (as
+    8.3's once read the table it came before) fails the book's build, not the quick tests."""
+    import builtins
+
+    for path in NOTEBOOKS:
+        nb = solve_notebook(json.loads(path.read_text()))
+        defined = set(dir(builtins))
+        for cell in nb["cells"]:
+            if cell["cell_type"] != "code":
+                continue
+            source = "".join(cell["source"])
+            if cell["metadata"].get("exercise"):
+                read, bound = _names(source)
+                missing = read - bound - defined
+                assert not missing, (path.name, cell["metadata"]["exercise"], sorted(missing))
+            defined |= _names(source)[1]

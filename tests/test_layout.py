@@ -12,7 +12,7 @@ import bimode_edu
 PACKAGE = Path(bimode_edu.__file__).parent
 #: The floors, bottom up; a module may import from its own package and those before it.
 FLOORS = ["runtime", "control", "task", "data", "learning", "evaluation", "plots", "ui"]
-FLOORS += ["experiment", "cli"]
+FLOORS += ["exercises", "experiment", "cli"]
 
 
 def _floor(module: str) -> int:
@@ -33,9 +33,15 @@ def _imports() -> dict[str, set[str]]:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.level:
                 base = here[: len(here) - node.level + 1] if node.level > 1 else here
-                target = ".".join([*base, *([node.module] if node.module else [])])
-                if target:
-                    found.add(target)
+                if node.module:
+                    found.add(".".join([*base, node.module]))
+                else:  # ``from . import a, b``: modules a and b, or names of the package
+                    for alias in node.names:
+                        module = [*base, alias.name]
+                        where = PACKAGE.joinpath(*module)
+                        is_module = where.with_suffix(".py").is_file() or where.is_dir()
+                        if is_module or base:  # (bimode_edu's own names: its version)
+                            found.add(".".join(module if is_module else base))
             elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("bimode_edu."):
                 found.add(node.module.removeprefix("bimode_edu."))
         out[name] = found

@@ -79,7 +79,7 @@ def test_two_collects_into_one_folder_take_turns(tmp_path):
     finally:
         first.wait(timeout=600)
     assert first.returncode == 0 and second.returncode == 0, second.stderr[-500:]
-    assert f"another collect is writing {out}; waiting" in second.stderr
+    assert f"another process is making the demonstrations in {out}; waiting" in second.stderr
     manifest = json.loads((out / "manifest.json").read_text())
     assert len(manifest["episodes"]) == 9
     assert manifest["wall_s_this_run"] < 5.0, manifest["wall_s_this_run"]  # nothing left to do

@@ -147,8 +147,9 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
         )
         assert ("nothing measured" in ax.get_title()) == empty, ax.get_title()
     prov = record["provenance"]
-    assert set(prov["stages"]) == {"dataset", "train", "evaluate", "unseen", "showcase", "report"}
-    for name in ("unseen", "showcase"):  # made in the evaluate stage's pool
+    stages = {"dataset", "train", "evaluate", "unseen", "showcase", "explorer", "report"}
+    assert set(prov["stages"]) == stages
+    for name in ("unseen", "showcase", "explorer"):  # made in the evaluate stage's pool
         assert prov["stages"][name]["ran_beside"] == "evaluate"
         assert prov["stages"][name]["wall_s"] == prov["stages"]["evaluate"]["wall_s"]
     assert prov["preset"] == "quick" and prov["training_seeds"] == [0]
@@ -160,10 +161,9 @@ def test_reproduce_quick_writes_every_artefact(tmp_path):
     assert sorted(index) == sorted(c["cache"] for c in prov["checkpoints"].values())
     assert all((folder / "policies" / n / "model.safetensors").is_file() for n in index)
     evaluations = json.loads((folder / "policies" / "index.json").read_text())["evaluations"]
-    assert len(evaluations) == 2 * len(index)  # each policy's evaluation and unseen study
-    assert (
-        sorted(n.rsplit("-", 1)[1] for n in evaluations) == ["grid.json"] * 4 + ["unseen.json"] * 4
-    )
+    # each policy's evaluation and unseen study, and the static explorer's grid
+    kinds = sorted(n.rsplit("-", 1)[1] for n in evaluations)
+    assert kinds == ["explorer.json"] + ["grid.json"] * 4 + ["unseen.json"] * 4
     assert prov["published_evaluations"] is False  # measured in this run
     for name in evaluations:  # no machine's path in what is published
         text = (folder / "policies" / "evaluations" / name).read_text()

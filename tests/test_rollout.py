@@ -169,9 +169,9 @@ def test_rollouts_use_the_canonical_thread_count_and_restore_it(quick_run, monke
     seen = []
     predict = policy.predict
 
-    def counting(state, z_c):
+    def counting(state, z_c, z_u=None):
         seen.append(torch.get_num_threads())
-        return predict(state, z_c)
+        return predict(state, z_c, z_u)
 
     monkeypatch.setattr(policy, "predict", counting)
     before = torch.get_num_threads()

@@ -42,6 +42,7 @@ from ..learning.policy import (
     find_published_evaluation,
     load_checkpoint,
     policy_digest,
+    weights_file,
 )
 from ..runtime import cache
 from ..runtime.cache import EVALUATION_FORMAT, cache_dir
@@ -487,7 +488,7 @@ def evaluate_policy(
     return {
         "format": EVALUATION_FORMAT,
         "checkpoint": str(checkpoint),
-        "checkpoint_sha256": sha256_file(checkpoint),
+        "checkpoint_sha256": sha256_file(weights_file(checkpoint)),
         "config": policy.config.to_dict(),
         "train_seed": int(policy.checkpoint["seed"]),
         "dataset_key": demos.manifest["dataset_key"],
@@ -577,11 +578,19 @@ def evaluation_key(
     """Key of an evaluation: what the policy does
     (:func:`~bimode_edu.learning.policy.policy_digest`, the same for a trained checkpoint and its
     published copy), the dataset, the settings and the kind."""
+    return evaluation_name_key(policy_digest(checkpoint), Path(dataset).name, settings, kind)
+
+
+def evaluation_name_key(
+    digest: str, dataset_key: str, settings: EvaluationSettings | None, kind: str
+) -> str:
+    """:func:`evaluation_key` from a policy's digest and a dataset's key: how an evaluation
+    published with a study is found where its (unpublished) policy is not at hand."""
     return cache.digest(
         {
-            "policy": policy_digest(checkpoint),
-            "dataset": Path(dataset).name,
-            "settings": settings.to_dict(),
+            "policy": digest,
+            "dataset": dataset_key,
+            "settings": settings.to_dict() if settings is not None else None,
             "kind": kind,
             "format": EVALUATION_FORMAT,
         }
@@ -599,7 +608,7 @@ def evaluation_path(
     return cache.path("evaluations", f"{key}-{kind}.json")
 
 
-def _cached(path: Path, compute, preset: str, published: bool) -> dict:
+def cached_result(path: Path, compute, preset: str, published: bool) -> dict:
     """The JSON at ``path`` (this machine's measurement) if it is there; else, when
     ``published``, the published evaluation of that name (the committed run's measurement of a
     published policy), read as it is and not copied into the cache; otherwise ``compute()``,
@@ -630,7 +639,7 @@ def ensure_evaluation(
     (:func:`~bimode_edu.learning.policy.find_published_evaluation`); measured and cached
     otherwise."""
     settings = settings or EvaluationSettings()
-    return _cached(
+    return cached_result(
         evaluation_path(checkpoint, dataset, settings, "grid"),
         lambda: evaluate_policy(checkpoint, dataset, settings, progress),
         _preset(checkpoint),
@@ -657,7 +666,7 @@ def ensure_unseen(
             rows = ensure_evaluation(checkpoint, dataset, settings, published=published)["rows"]
         return unseen_levels(checkpoint, dataset, rows, settings, progress=progress)
 
-    return _cached(
+    return cached_result(
         evaluation_path(checkpoint, dataset, settings, "unseen"),
         compute,
         _preset(checkpoint),

@@ -14,6 +14,7 @@ Differences resample each configuration independently (their trainings are); a d
 
 from __future__ import annotations
 
+import warnings
 import zlib
 from collections.abc import Mapping, Sequence
 
@@ -132,13 +133,13 @@ class Resampler:
 
     def point(self, cell: str, axis: str | None, metric: str) -> float:
         values = [_metric_of(rows, self.reference, axis, metric) for rows in self.cells[cell]]
-        return float(np.nanmean(values))
+        return _nanmean(values)
 
     def summary(self, cell: str, axis: str | None, metric: str) -> dict:
         """The seed-mean metric, its per-seed values and its bootstrap interval."""
         per_seed = [_metric_of(rows, self.reference, axis, metric) for rows in self.cells[cell]]
         lo, hi = interval(self.draws(cell, axis, metric))
-        return {"mean": float(np.nanmean(per_seed)), "per_seed": per_seed, "ci": [lo, hi]}
+        return {"mean": _nanmean(per_seed), "per_seed": per_seed, "ci": [lo, hi]}
 
     def difference(self, a: str, b: str, axis: str | None, metric: str) -> dict:
         """metric(a) - metric(b), its interval, and whether it resolves (excludes 0)."""
@@ -169,3 +170,11 @@ def verdict(paper_difference: float, ours: dict) -> str:
     if not ours["resolved"]:
         return "not resolved"
     return "holds" if np.sign(ours[key]) == np.sign(paper_difference) else "reversed"
+
+
+def _nanmean(values) -> float:
+    """The mean over the finite values; NaN, without a warning, where there is none (a seed
+    whose policy has no line on an axis)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(np.nanmean(values))

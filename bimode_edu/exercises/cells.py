@@ -291,10 +291,10 @@ duration_at_075 = line.slope * 0.75 + line.intercept""",
     "8.3": Cells(
         prompt="The paper finds Bi-MoDe's temporal MDE below the "
         "baseline's. Does our Table II (above) show the same ordering of means? Answer yes or "
-        "no; notebook 08's last section asks whether such a difference is resolved.",
+        "no from `record` (what the table was drawn from); this notebook's last section asks "
+        "whether such a difference is resolved.",
         stub='ordering_prediction = ...  # "yes" or "no"',
-        solution='''# A prediction is written before the table is seen; here, what the table shows:
-mde = {r["configuration"]: r["temporal"]["mde"]["mean"] for r in record["rows"]}
+        solution='''mde = {r["configuration"]: r["temporal"]["mde"]["mean"] for r in record["rows"]}
 ordering_prediction = "yes" if mde["bimode"] < mde["baseline"] else "no"''',
         check='check("8.3", ordering_prediction, table=record)',
     ),

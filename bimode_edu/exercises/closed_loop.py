@@ -219,7 +219,7 @@ NEW_LEVEL = Exercise(
 )
 
 
-# --- 8.3 predict: does the paper's ordering hold here? --------------------------------------------
+# --- 8.3 explore: does the paper's ordering hold here? --------------------------------------------
 def _ordering_check(answer, table=None):
     if table is None:
         raise NotImplementedError
@@ -237,7 +237,7 @@ def _ordering_check(answer, table=None):
 ORDERING_PREDICTION = Exercise(
     id="8.3",
     title="the paper's temporal ordering",
-    kind="predict",
+    kind="explore",
     teaches="reading Table II: an ordering of means, before asking whether it is resolved",
     check_answer=_ordering_check,
     hint="compare the Temporal MDE column of Bi-MoDe and Baseline in the table above",

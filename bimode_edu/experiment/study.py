@@ -18,6 +18,7 @@ the intervals are in :mod:`~bimode_edu.evaluation.stats`.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -31,17 +32,23 @@ from ..data.dataset import load_dataset
 from ..evaluation import stats
 from ..evaluation.protocol import (
     EvaluationSettings,
+    cached_result,
     ensure_evaluation,
     ensure_unseen,
-    evaluation_path,
+    evaluation_name_key,
     response_of,
 )
 from ..evaluation.results import DISPLAY_NAMES, PAPER_TABLE_II
 from ..learning.mismatch import zu_mismatch
 from ..learning.model import PolicyConfig
-from ..learning.policy import finished, policy_digest
+from ..learning.policy import (
+    find_published_evaluation,
+    finished,
+    policy_digest,
+    published_dirs,
+)
 from ..learning.train import policy_dir
-from ..runtime import presets
+from ..runtime import cache, presets
 from ..runtime.files import provenance, write_json
 from ..runtime.pool import Job, default_workers, run_jobs
 from ..runtime.settings import bar_disable
@@ -92,18 +99,21 @@ class Run:
         )
 
 
-def study_runs(preset: str = "cpu") -> list[Run]:
+def study_runs(preset: str = "cpu", seeds: int = STUDY_SEEDS) -> list[Run]:
     """Every training of both studies, the inputs study first (seed-major), then the zu study's
-    that the inputs study does not already hold (its w_kl_u = 0.3 runs are the inputs study's)."""
+    that the inputs study does not already hold (its w_kl_u = 0.3 runs are the inputs study's);
+    ``seeds`` training seeds per cell (the zu study: at most :data:`ZU_SEEDS`)."""
+    if not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(f"seeds = {seeds!r}: expected a whole number of training seeds >= 1")
     runs = []
-    for seed in range(STUDY_SEEDS):
+    for seed in range(seeds):
         for inputs in INPUTS:
             for name in CONFIGURATIONS:
                 config = inputs_config(name, inputs, preset)
                 label = f"{name} {inputs} inputs seed {seed}"
                 runs.append(Run(label, config, seed, inputs, PolicyConfig.w_kl))
     for w in ZU_KL_WEIGHTS:
-        for seed in range(ZU_SEEDS):
+        for seed in range(min(ZU_SEEDS, seeds)):
             config = zu_config(w, preset)
             if any(r.config == config and r.seed == seed for r in runs):
                 continue
@@ -117,7 +127,9 @@ def train_job(config: dict, seed: int, report=None) -> str:
     """Worker: one study training (cached, or trained)."""
     from ..learning.train import ensure_policy
 
-    return str(ensure_policy(PolicyConfig.from_dict(config), seed, progress=False, report=report))
+    config = PolicyConfig.from_dict(config)
+    demos = presets.DEMOS_PER_CONDITION[config.preset]
+    return str(ensure_policy(config, seed, demos, progress=False, report=report))
 
 
 STUDY_FORMAT = "bimode-edu-study/1"
@@ -131,19 +143,31 @@ AGAINST = "bimode"
 AXES = ("physical", "temporal")
 
 
-def _evaluate_job(checkpoint: str, dataset: str, settings, published: bool, report=None):
-    """Worker: one evaluation of the study (cached, or published)."""
-    return ensure_evaluation(checkpoint, dataset, settings, published=published)
+#: What is measured of each study run (job kind -> the evaluation's file kind; "prior": the
+#: grid with z_u drawn from the prior; "posterior": z_u's posterior and its mismatch).
+FILE_KIND = {"grid": "grid", "unseen": "unseen", "prior": "grid", "posterior": "posterior"}
+RUNS_FILE = "runs.json"
 
 
-def _unseen_job(checkpoint: str, dataset: str, settings, published: bool, report=None):
-    """Worker: one unseen-level study of the study's policies (cached, or published)."""
-    return ensure_unseen(checkpoint, dataset, settings=settings, published=published)
+def _measurements(run: Run) -> tuple[str, ...]:
+    """The measurements the studies need of one run."""
+    kinds = ("grid", "unseen") if run.in_inputs_study else ("grid",)
+    return kinds + (("prior", "posterior") if run.in_zu_study else ())
 
 
-def _mismatch_job(checkpoint: str, dataset: str, report=None) -> dict:
-    """Worker: z_u's posterior and its train/inference mismatch of one policy."""
-    return zu_mismatch(checkpoint, dataset)
+def _evaluate_job(checkpoint: str, dataset: str, settings, report=None) -> dict:
+    """Worker: one 45-rollout evaluation of a study policy, measured and cached."""
+    return ensure_evaluation(checkpoint, dataset, settings, published=False)
+
+
+def _unseen_job(checkpoint: str, dataset: str, settings, report=None) -> dict:
+    """Worker: the unseen levels of a study policy, measured and cached."""
+    return ensure_unseen(checkpoint, dataset, settings=settings, published=False)
+
+
+def _posterior_job(checkpoint: str, dataset: str, path: str, preset: str, report=None) -> dict:
+    """Worker: z_u's posterior and its train/inference mismatch of one policy, cached."""
+    return cached_result(Path(path), lambda: zu_mismatch(checkpoint, dataset), preset, False)
 
 
 def run_study(
@@ -153,43 +177,84 @@ def run_study(
     jobs: int | None = None,
     published_evaluations: bool = False,
     command: str | None = None,
+    seeds: int = STUDY_SEEDS,
 ) -> dict:
     """Both studies: train what the cache lacks, evaluate every policy (45 rollouts, the unseen
     levels, the directive response; in the zu study also with z_u drawn from the prior), measure
     z_u's posterior, and write ``out/<preset>-study/``: ``study.md``, ``study.json`` (every
     interval and verdict), the figures, and the evaluations with their index (``policies/``).
-    ``published_evaluations``: read the evaluations published with the study where they fit
-    these very policies, instead of rolling them out."""
+
+    ``published_evaluations``: use the measurements published with the study (the committed
+    run's, found by each policy's digest) wherever this machine has not measured them; a run
+    whose checkpoint is not in the cache is then not trained either (the study's policies are
+    not published: 34 of 1.6 MB each), so the tables are rebuilt in minutes.
+
+    ``seeds``: training seeds per cell (default :data:`STUDY_SEEDS`); fewer is a first look whose
+    intervals, at one seed, cover the rollouts only."""
     presets.check(preset)
     started = time.perf_counter()
     folder = Path(out) / f"{preset}-study"
     dataset = ensure_dataset(presets.DEMOS_PER_CONDITION[preset], progress=progress)
     demos = load_dataset(dataset)
-    runs = study_runs(preset)
-    checkpoints = _train(runs, dataset, progress, jobs)
+    runs = study_runs(preset, seeds)
     settings = EvaluationSettings(**presets.EVALUATION[preset])
-    prior = replace(settings, zu="prior")
-    work = []
-    for run in runs:
-        args = (str(checkpoints[run.label]), str(dataset))
-        work.append(
-            Job(f"grid {run.label}", _evaluate_job, (*args, settings, published_evaluations))
+    by_kind = {"grid": settings, "unseen": settings, "prior": replace(settings, zu="prior")}
+    published = published_runs(preset) if published_evaluations else {}
+    checkpoints = {r.label: policy_dir(r.config, r.seed, dataset) / "checkpoint.pt" for r in runs}
+    digests: dict[str, str] = {}
+    for r in runs:
+        if finished(checkpoints[r.label]):
+            digests[r.label] = policy_digest(checkpoints[r.label])
+        elif r.label in published:
+            digests[r.label] = published[r.label]["digest"]
+    _train([r for r in runs if r.label not in digests], checkpoints, progress, jobs)
+    for r in runs:
+        if r.label not in digests:
+            digests[r.label] = policy_digest(checkpoints[r.label])
+
+    results, names, work = {}, {}, []
+    for kind in FILE_KIND:  # every grid first: an unseen study reads its grid's rows
+        for r in runs:
+            if kind not in _measurements(r):
+                continue
+            key = f"{kind} {r.label}"
+            file_kind = FILE_KIND[kind]
+            key_digest = evaluation_name_key(
+                digests[r.label], dataset.name, by_kind.get(kind), file_kind
+            )
+            names[key] = f"{key_digest}-{file_kind}.json"
+            path = cache.path("evaluations", names[key])
+            found = json.loads(path.read_text()) if path.is_file() else None
+            if found is None and published_evaluations:
+                found = find_published_evaluation(names[key], preset)
+            if found is not None:
+                results[key] = found
+                continue
+            ckpt = checkpoints[r.label]
+            if not finished(ckpt):
+                raise RuntimeError(
+                    f"the published study has no {kind} measurement of {r.label} "
+                    f"({names[key]}) and its policy is not in the cache: run "
+                    "`bimode-edu reproduce --study` without --published-evaluations to train "
+                    "and measure it"
+                )
+            args = (str(ckpt), str(dataset))
+            if kind == "posterior":
+                work.append(Job(key, _posterior_job, (*args, str(path), preset)))
+            elif kind == "unseen":
+                work.append(Job(key, _unseen_job, (*args, by_kind[kind])))
+            else:
+                work.append(Job(key, _evaluate_job, (*args, by_kind[kind])))
+    if work:
+        bar = tqdm(
+            total=len(work), desc="study evaluate", unit="item", disable=bar_disable(progress)
         )
-        if run.in_inputs_study:
-            work.append(
-                Job(f"unseen {run.label}", _unseen_job, (*args, settings, published_evaluations))
-            )
-        if run.in_zu_study:
-            work.append(
-                Job(f"prior {run.label}", _evaluate_job, (*args, prior, published_evaluations))
-            )
-            work.append(Job(f"posterior {run.label}", _mismatch_job, args))
-    bar = tqdm(total=len(work), desc="study evaluate", unit="item", disable=bar_disable(progress))
-    try:
-        results = run_jobs(work, jobs or default_workers(len(work)), bar, name="study")
-    finally:
-        bar.close()
-    record = analyse(runs, results, demos)
+        try:
+            results.update(run_jobs(work, jobs or default_workers(len(work)), bar, name="study"))
+        finally:
+            bar.close()
+    record = analyse(runs, results, demos, seeds)
+    measured_here = {j.key for j in work}
     record["provenance"] = {
         **provenance(),
         "command": command or " ".join(sys.argv),
@@ -197,25 +262,48 @@ def run_study(
         "dataset_key": demos.manifest["dataset_key"],
         "evaluation": settings.to_dict(),
         "published_evaluations": published_evaluations,
-        "policies": {r.label: _policy_entry(r, checkpoints[r.label]) for r in runs},
+        "measured_here": len(measured_here),
+        "read": len(results) - len(measured_here),
+        "policies": {
+            r.label: {
+                "cache": checkpoints[r.label].parent.name,
+                "configuration": r.config.name,
+                "inputs": r.inputs,
+                "w_kl_u": r.w_kl_u,
+                "seed": r.seed,
+                "digest": digests[r.label],
+            }
+            for r in runs
+        },
         "wall_s": time.perf_counter() - started,
     }
-    _write(folder, record, results, runs, checkpoints, dataset, settings, prior)
+    _write(folder, record, results, names)
     return record
 
 
-def _policy_entry(run: Run, checkpoint: Path) -> dict:
-    """What the study's provenance keeps of one policy (they are not published: 2 MB each)."""
-    return {"cache": checkpoint.parent.name, "seed": run.seed, "digest": policy_digest(checkpoint)}
+def published_runs(preset: str) -> dict[str, dict]:
+    """The study runs whose measurements are published (label -> its provenance entry, with
+    the policy's digest that the evaluations' names are keyed by); empty where none are."""
+    for root in published_dirs(preset):
+        path = root / RUNS_FILE
+        if path.is_file():
+            return json.loads(path.read_text())["policies"]
+    return {}
 
 
-def _train(runs: list[Run], dataset: Path, progress: bool, jobs: int | None) -> dict[str, Path]:
-    """Every study training's checkpoint, trained in the pool where the cache lacks it."""
-    paths = {r.label: policy_dir(r.config, r.seed, dataset) / "checkpoint.pt" for r in runs}
+def published_seeds(preset: str) -> int | None:
+    """The training seeds per cell of the study published for ``preset`` (what
+    ``run_study(preset, published_evaluations=True, seeds=...)`` rebuilds in minutes), or None
+    where no study is published."""
+    runs = published_runs(preset)
+    seeds = [p["seed"] for p in runs.values() if p["inputs"] == "paper"]
+    return max(seeds) + 1 if seeds else None
+
+
+def _train(runs: list[Run], checkpoints: dict[str, Path], progress: bool, jobs: int | None):
+    """Train ``runs`` in the pool (each resumes where the cache holds part of it)."""
     todo = [
-        Job(r.label, train_job, (r.config.to_dict(), r.seed), size=r.config.steps)
-        for r in runs
-        if not finished(paths[r.label])
+        Job(r.label, train_job, (r.config.to_dict(), r.seed), size=r.config.steps) for r in runs
     ]
     if todo:
         total = sum(j.size for j in todo)
@@ -224,7 +312,6 @@ def _train(runs: list[Run], dataset: Path, progress: bool, jobs: int | None) -> 
             run_jobs(todo, jobs or default_workers(len(todo)), bar, name="study train")
         finally:
             bar.close()
-    return paths
 
 
 def _cells(runs: list[Run], results: dict, inputs: str) -> dict[str, list[list[dict]]]:
@@ -247,7 +334,7 @@ def _paper_difference(has_a: set[str], has_b: set[str] | None, axis: str) -> flo
     )
 
 
-def analyse(runs: list[Run], results: dict, demos) -> dict:
+def analyse(runs: list[Run], results: dict, demos, seeds: int = STUDY_SEEDS) -> dict:
     """Every interval, difference, main effect and verdict of both studies."""
     from ..evaluation.protocol import dataset_reference
 
@@ -297,7 +384,7 @@ def analyse(runs: list[Run], results: dict, demos) -> dict:
     }
     return {
         "format": STUDY_FORMAT,
-        "seeds": STUDY_SEEDS,
+        "seeds": seeds,
         "draws": stats.DRAWS,
         "coverage": stats.COVERAGE,
         "reference": reference,
@@ -326,7 +413,7 @@ def _zu_analysis(runs: list[Run], results: dict, reference: dict) -> dict:
     sigma) and the MDE with z_u = 0 against z_u drawn from the prior, over ZU_SEEDS seeds."""
     out = {}
     for w in ZU_KL_WEIGHTS:
-        chosen = [r for r in runs if r.config == zu_config(w) and r.in_zu_study]
+        chosen = [r for r in runs if r.in_zu_study and r.w_kl_u == w]
         zero = [results[f"grid {r.label}"]["rows"] for r in chosen]
         prior = [results[f"prior {r.label}"]["rows"] for r in chosen]
         sampler = stats.Resampler({"zero": zero, "prior": prior}, reference)
@@ -348,27 +435,18 @@ def _zu_analysis(runs: list[Run], results: dict, reference: dict) -> dict:
     return out
 
 
-def _write(folder: Path, record, results, runs, checkpoints, dataset, settings, prior) -> None:
-    """study.json, study.md, the figures, and the evaluations published beside them."""
+def _write(folder: Path, record: dict, results: dict, names: dict[str, str]) -> None:
+    """study.json, study.md, the figures, and the measurements published beside them
+    (``policies/``: the evaluations, their index, and ``runs.json``, each run's digest)."""
     import matplotlib.pyplot as plt
 
     from ..learning.policy import publish
     from ..plots.study import plot_main_effects, plot_zu
     from ..runtime.files import atomic_write, save_figure
 
-    evaluations = {}
-    for r in runs:
-        ckpt = checkpoints[r.label]
-        kinds = (
-            ("grid", "grid", settings),
-            ("unseen", "unseen", settings),
-            ("prior", "grid", prior),
-        )
-        for job, kind, s in kinds:
-            result = results.get(f"{job} {r.label}")
-            if result is not None:
-                evaluations[evaluation_path(ckpt, dataset, s, kind).name] = result
-    publish({}, folder / "policies", evaluations)
+    publish({}, folder / "policies", {names[key]: results[key] for key in names})
+    runs = {"format": STUDY_FORMAT, "policies": record["provenance"]["policies"]}
+    write_json(folder / "policies" / RUNS_FILE, runs, strict=True)
     for name, fig in (("effects.png", plot_main_effects(record)), ("zu.png", plot_zu(record))):
         save_figure(fig, folder / name)
         plt.close(fig)
@@ -392,6 +470,12 @@ def study_markdown(record: dict) -> str:
         "its interval excludes 0.",
         "",
     ]
+    if record["seeds"] < 2:
+        lines += [
+            "**One training seed: these intervals cover the rollouts only, not a second "
+            "training; no verdict here is about training seeds.**",
+            "",
+        ]
     head = "| Configuration | TSR | Physical MDE ↓ | Temporal MDE ↓ | Physical slope | "
     head += "Temporal slope |"
     for inputs, rows in record["table"].items():

@@ -73,4 +73,7 @@ def zu_mismatch(
         "kl_u": float(kl[:, c.latent_c :].sum(dim=1).mean()),
         "kl_c": float(kl[:, : c.latent_c].sum(dim=1).mean()),
         "zu_spread": float(mu_u.std(dim=0).mean()) if len(mu_u) > 1 else 0.0,
+        # The same per dimension of z_u (latent_u entries; empty without z_u).
+        "kl_u_per_dim": kl[:, c.latent_c :].mean(dim=0).tolist(),
+        "zu_spread_per_dim": mu_u.std(dim=0).tolist() if len(mu_u) > 1 else [],
     }

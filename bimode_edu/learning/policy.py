@@ -243,6 +243,13 @@ def _plain(obj):
 _DIGESTS: dict[tuple[str, int, int], str] = {}
 
 
+def weights_file(checkpoint: str | os.PathLike) -> Path:
+    """The file that holds a policy's weights: a checkpoint itself, or a published policy's
+    ``model.safetensors`` (what an evaluation records the SHA-256 of)."""
+    path = Path(checkpoint)
+    return path / WEIGHTS_FILE if path.is_dir() else path
+
+
 def policy_digest(checkpoint: str | os.PathLike | Mapping) -> str:
     """SHA-256 of what a policy does: its weights (name, dtype, shape, bytes) and the
     :data:`BEHAVIOUR_FIELDS`. A trained checkpoint and its published copy have the same digest,

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..runtime.repeatable import line_fit
+from .columns import ANGLE, JOINT1, PRESS, TORQUE
 from .directives import AXES, N_STROKES
-from .record import ANGLE, JOINT1, PRESS, TORQUE
 
 #: Hysteresis of the crossing detector, as a fraction of the swing's half-range.
 HYSTERESIS = 0.25

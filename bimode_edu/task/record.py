@@ -12,13 +12,9 @@ from functools import cached_property
 
 import numpy as np
 
-#: The two arms, as indexed in (T, 2, 5) arrays and in :meth:`Trial.state`.
-LEADER, FOLLOWER = 0, 1
-#: The three channels of a recorded state (T, 15), five joints each.
-ANGLE, VELOCITY, TORQUE = slice(0, 5), slice(5, 10), slice(10, 15)
-#: The joint a stroke sweeps (the base yaw), and the pitch joints that press the pad down: the
-#: paper's features read the follower's Joint1 angle and its Joint2/Joint3 torques.
-JOINT1, PRESS = 0, slice(1, 3)
+from .columns import ANGLE, FOLLOWER, JOINT1, LEADER, PRESS, TORQUE, VELOCITY
+
+__all__ = ["ANGLE", "FOLLOWER", "JOINT1", "LEADER", "PRESS", "TORQUE", "VELOCITY", "Trial"]
 
 
 class Trial:

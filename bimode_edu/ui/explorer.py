@@ -27,6 +27,7 @@ import numpy as np
 
 from ..control.robot import load_model
 from ..evaluation.rollout import Rollout, run_rollouts
+from ..learning.policy import policy_digest
 from ..plots.style import smooth
 from ..task.directives import nearest_level
 from ..task.whiteboard import SCENE, TaskGeometry, ink_layout
@@ -125,7 +126,7 @@ def explorer_data(
         "format": EXPLORER_FORMAT,
         "grid": list(GRID),
         "start_seed": START_SEED,
-        "policy": str(getattr(policy, "path", policy)),
+        "policy_digest": policy_digest(getattr(policy, "path", policy)),  # not a machine's path
         "points": {
             f"{r.y_temp:g},{r.y_phys:g}": _rollout_entry(r, view, len(dots)) for r in rollouts
         },
@@ -154,7 +155,7 @@ def ensure_explorer(checkpoint, dataset, settings=None, published: bool = True) 
     """:func:`explorer_data` of a checkpoint, from the cache, or (``published``) the explorer
     published with this very policy, or rolled out and cached."""
     from ..data.dataset import load_dataset
-    from ..evaluation.protocol import EvaluationSettings, _cached, _preset, dataset_reference
+    from ..evaluation.protocol import EvaluationSettings, _preset, cached_result, dataset_reference
     from ..runtime import cache
 
     settings = settings or EvaluationSettings()
@@ -165,7 +166,11 @@ def ensure_explorer(checkpoint, dataset, settings=None, published: bool = True) 
         reference = dataset_reference(demos)
         return explorer_data(checkpoint, demos.episodes, reference, **settings.rollout_options())
 
-    return _cached(path, compute, _preset(checkpoint), published)
+    data = cached_result(path, compute, _preset(checkpoint), published)
+    if "policy" in data:  # cached by an earlier version, with the checkpoint's path on this machine
+        data = {k: v for k, v in data.items() if k != "policy"}
+        data["policy_digest"] = policy_digest(checkpoint)
+    return data
 
 
 def point_of(data: dict, y_temp: float, y_phys: float) -> dict | None:
