@@ -500,7 +500,8 @@ def _study(args: argparse.Namespace) -> int:
     reversed_ = [c for c in record["claims"] if c["verdict"] == "reversed"]
     print(
         f"{len(record['claims'])} of the paper's comparisons, measured: {len(held)} hold, "
-        f"{len(reversed_)} reversed, the rest not resolved at {record['seeds']} seeds; wrote "
+        f"{len(reversed_)} reversed, the rest not resolved at {record['seeds']} training "
+        f"seed{'s' if record['seeds'] > 1 else ''} per cell; wrote "
         f"{args.out}/{args.preset}-study/ (study.md, study.json, effects.png, zu.png, evaluations)"
     )
     return 0

@@ -42,6 +42,7 @@ from ..evaluation.results import DISPLAY_NAMES, PAPER_TABLE_II
 from ..learning.mismatch import zu_mismatch
 from ..learning.model import PolicyConfig
 from ..learning.policy import (
+    find_published,
     find_published_evaluation,
     finished,
     policy_digest,
@@ -207,7 +208,10 @@ def run_study(
             digests[r.label] = policy_digest(checkpoints[r.label])
         elif r.label in published:
             digests[r.label] = published[r.label]["digest"]
-    _train([r for r in runs if r.label not in digests], checkpoints, progress, jobs)
+    # a published policy is installed where the cache keeps published ones: its path, not ours
+    todo = [r for r in runs if r.label not in digests]
+    trained = _train(todo, {r.label: checkpoints[r.label] for r in todo}, preset, progress, jobs)
+    checkpoints.update({label: Path(path) for label, path in trained.items()})
     for r in runs:
         if r.label not in digests:
             digests[r.label] = policy_digest(checkpoints[r.label])
@@ -300,18 +304,29 @@ def published_seeds(preset: str) -> int | None:
     return max(seeds) + 1 if seeds else None
 
 
-def _train(runs: list[Run], checkpoints: dict[str, Path], progress: bool, jobs: int | None):
-    """Train ``runs`` in the pool (each resumes where the cache holds part of it)."""
+def _train(
+    runs: list[Run], checkpoints: dict[str, Path], preset: str, progress: bool, jobs: int | None
+) -> dict[str, str]:
+    """Train ``runs`` in the pool (each resumes where the cache holds part of it, and a published
+    policy of the same configuration, seed and dataset stands in, counted as no steps on the bar);
+    label -> its checkpoint."""
     todo = [
-        Job(r.label, train_job, (r.config.to_dict(), r.seed), size=r.config.steps) for r in runs
+        Job(
+            r.label,
+            train_job,
+            (r.config.to_dict(), r.seed),
+            size=0 if find_published(checkpoints[r.label].parent.name, preset) else r.config.steps,
+        )
+        for r in runs
     ]
     if todo:
         total = sum(j.size for j in todo)
         bar = tqdm(total=total, desc="study train", unit="step", disable=bar_disable(progress))
         try:
-            run_jobs(todo, jobs or default_workers(len(todo)), bar, name="study train")
+            return run_jobs(todo, jobs or default_workers(len(todo)), bar, name="study train")
         finally:
             bar.close()
+    return {}
 
 
 def _cells(runs: list[Run], results: dict, inputs: str) -> dict[str, list[list[dict]]]:
@@ -454,9 +469,36 @@ def _write(folder: Path, record: dict, results: dict, names: dict[str, str]) -> 
     atomic_write(folder / "study.md", study_markdown(record))
 
 
-def _ci(s: dict, digits: int = 3) -> str:
+def _ci(s: dict, digits: int = 3, sign: str = "") -> str:
+    """``mean [lo, hi]``, or a dash where no seed has a value (a policy without a line)."""
     lo, hi = s["ci"]
-    return f"{s['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+    value = s.get("mean", s.get("difference", s.get("effect")))
+    if not np.isfinite(value):
+        return "–"
+    return f"{value:{sign}.{digits}f} [{lo:{sign}.{digits}f}, {hi:{sign}.{digits}f}]"
+
+
+def _percent(s: dict) -> str:
+    """A success rate as ``mean % [lo, hi]``."""
+    lo, hi = s["ci"]
+    return f"{100 * s['mean']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+#: How the study's markdown names an input setting.
+INPUTS_WORDS = {"ours": "our training inputs", "paper": "the paper's training inputs"}
+
+
+def claims_markdown(record: dict) -> str:
+    """The paper's comparisons (each configuration against Bi-MoDe, each factor's main effect),
+    per input setting: the paper's difference, ours with its interval, and the verdict."""
+    lines = ["| Inputs | Claim (MDE) | Axis | Paper | Here [95 % interval] | Verdict |"]
+    lines.append("|---|---|---|:-:|:-:|---|")
+    for c in record["claims"]:
+        lines.append(
+            f"| {c['inputs']} | {c['claim']} | {c['axis']} | {c['paper']:+.3f} | "
+            f"{_ci(c, sign='+')} | {c['verdict']} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def study_markdown(record: dict) -> str:
@@ -465,7 +507,8 @@ def study_markdown(record: dict) -> str:
     lines = [
         "# The ablation that teaches: training inputs, intervals, and z_u",
         "",
-        f"{record['seeds']} training seeds per cell; 95 % stratified bootstrap intervals over "
+        f"{record['seeds']} training seed{'s' if record['seeds'] > 1 else ''} per cell; 95 % "
+        "stratified bootstrap intervals over "
         f"training seeds and rollouts ({record['draws']} draws). A difference is resolved when "
         "its interval excludes 0.",
         "",
@@ -476,44 +519,37 @@ def study_markdown(record: dict) -> str:
             "training; no verdict here is about training seeds.**",
             "",
         ]
-    head = "| Configuration | TSR | Physical MDE ↓ | Temporal MDE ↓ | Physical slope | "
-    head += "Temporal slope |"
+    head = "| Configuration | TSR (% of rollouts) | Physical MDE ↓ | Temporal MDE ↓ | "
+    head += "Physical slope | Temporal slope |"
     for inputs, rows in record["table"].items():
-        lines += [f"## Table II with the {inputs} training inputs", "", head]
+        lines += [f"## Table II with {INPUTS_WORDS[inputs]}", "", head]
         lines.append("|---|:-:|:-:|:-:|:-:|:-:|")
         for name, m in rows.items():
             lines.append(
-                f"| {DISPLAY_NAMES[name]} | {_ci(m['task tsr'], 2)} | {_ci(m['physical mde'])} | "
+                f"| {DISPLAY_NAMES[name]} | {_percent(m['task tsr'])} | {_ci(m['physical mde'])} | "
                 f"{_ci(m['temporal mde'])} | {_ci(m['physical slope_ratio'])} | "
                 f"{_ci(m['temporal slope_ratio'])} |"
             )
         lines.append("")
-    lines += ["## The paper's claims, here", ""]
-    lines.append("| Inputs | Claim (MDE) | Axis | Paper | Here [95 % interval] | Verdict |")
-    lines.append("|---|---|---|:-:|:-:|---|")
-    for c in record["claims"]:
-        here = c.get("difference", c.get("effect"))
-        lo, hi = c["ci"]
-        lines.append(
-            f"| {c['inputs']} | {c['claim']} | {c['axis']} | {c['paper']:+.3f} | "
-            f"{here:+.3f} [{lo:+.3f}, {hi:+.3f}] | {c['verdict']} |"
-        )
-    lines += ["", "## The training inputs as a factor (ours minus the paper's, mean MDE)", ""]
+    lines += ["## The paper's claims, here", "", claims_markdown(record)]
+    lines += ["## The training inputs as a factor (ours minus the paper's, mean MDE)", ""]
     lines += ["| Axis | MDE difference [95 % interval] | Resolved |", "|---|:-:|:-:|"]
     for axis, e in record["inputs_effect"].items():
-        lo, hi = e["ci"]
-        lines.append(f"| {axis} | {e['effect']:+.3f} [{lo:+.3f}, {hi:+.3f}] | {e['resolved']} |")
+        lines.append(f"| {axis} | {_ci(e, sign='+')} | {'yes' if e['resolved'] else 'no'} |")
     lines += ["", "## z_u's KL weight (decoder conditioned, our inputs)", ""]
     lines.append(
         "| w_kl_u | KL of z_u | spread of z_u's mean | temporal MDE, z_u = 0 | temporal MDE, "
-        "z_u ~ prior | physical MDE, z_u = 0 | physical MDE, z_u ~ prior |"
+        "z_u ~ prior | prior − 0, temporal | physical MDE, z_u = 0 | physical MDE, z_u ~ prior | "
+        "prior − 0, physical |"
     )
-    lines.append("|---|:-:|:-:|:-:|:-:|:-:|:-:|")
+    lines.append("|---|:-:|:-:|:-:|:-:|:-:|:-:|:-:|:-:|")
     for w, z in record["zu"].items():
         post = z["posterior"]
         lines.append(
             f"| {w} | {np.mean(post['kl_u']):.3f} | {np.mean(post['zu_spread']):.3f} | "
             f"{_ci(z['mde']['zero']['temporal'])} | {_ci(z['mde']['prior']['temporal'])} | "
-            f"{_ci(z['mde']['zero']['physical'])} | {_ci(z['mde']['prior']['physical'])} |"
+            f"{_ci(z['prior_minus_zero']['temporal'], sign='+')} | "
+            f"{_ci(z['mde']['zero']['physical'])} | {_ci(z['mde']['prior']['physical'])} | "
+            f"{_ci(z['prior_minus_zero']['physical'], sign='+')} |"
         )
     return "\n".join(lines) + "\n"

@@ -24,7 +24,8 @@ def plot_main_effects(record: dict):
             mean = np.array([v["mean"] for v in m])
             lo = mean - np.array([v["ci"][0] for v in m])
             hi = np.array([v["ci"][1] for v in m]) - mean
-            colour, label = INPUT_COLOURS[inputs], f"{inputs} training inputs"
+            colour = INPUT_COLOURS[inputs]
+            label = {"ours": "our training inputs", "paper": "the paper's training inputs"}[inputs]
             ax.errorbar(x, mean, yerr=[lo, hi], fmt="o", capsize=3, color=colour, label=label)
             for xi, v in zip(x, m, strict=True):
                 ax.plot([xi] * len(v["per_seed"]), v["per_seed"], ".", color="0.6", ms=3)
@@ -33,7 +34,9 @@ def plot_main_effects(record: dict):
         ax.set_ylim(bottom=0)
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"MDE with 95 % intervals over {record['seeds']} training seeds and rollouts")
+    n = record["seeds"]
+    over = f"{n} training seeds and rollouts" if n > 1 else "the rollouts of one training seed"
+    fig.suptitle(f"MDE with 95 % intervals over {over}")
     fig.tight_layout()
     return fig
 

@@ -199,7 +199,8 @@ def explorer_iframe(data: dict, height: int = 560) -> str:
     page, its ids and script kept apart from the page around it."""
     import html
 
-    return (
-        f'<iframe class="bimode-explorer" title="directive explorer" style="width: 100%; '
-        f'height: {height}px; border: 0" srcdoc="{html.escape(explorer_html(data))}"></iframe>'
+    return (  # in a <div>: IPython warns of an output that starts with a bare <iframe>
+        f'<div><iframe class="bimode-explorer" title="directive explorer" style="width: 100%; '
+        f'height: {height}px; border: 0" srcdoc="{html.escape(explorer_html(data))}">'
+        "</iframe></div>"
     )
