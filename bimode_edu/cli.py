@@ -882,7 +882,7 @@ def _reproduce_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="run the studies instead of the 2 x 2 ablation: the four configurations with our "
         "training inputs and the paper's, 5 seeds each, with intervals; and z_u's KL weight "
-        "(46 trainings, about 7 h on two cores, of which 12 are the ablation's, published)",
+        "(46 trainings, about 5 h on two cores, of which 12 are the ablation's, published)",
     )
     c.add_argument(
         "--study-seeds",
