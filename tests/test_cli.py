@@ -34,8 +34,8 @@ def test_bench_json(capsys):
     assert BENCH_KEYS <= set(result)
     for key in BENCH_KEYS:
         assert 0 < result[key] < float("inf"), key
-    # What the numbers must say of each other: a controlled tick costs more than a raw one.
-    assert result["sim_steps_per_s_controlled"] < result["sim_steps_per_s_raw"]
+    # What the numbers must say of each other (not how fast they are: two timings taken one after
+    # the other on a shared machine can come out in either order, 16361 against 11545 steps/s once)
     ratio = result["sim_steps_per_s_controlled"] / result["sim_steps_per_s_raw"]
     assert result["controller_overhead_ratio"] == pytest.approx(ratio)
 
