@@ -449,7 +449,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         args.seeds,
         args.out,
         progress=not args.no_progress,
-        command="bimode-edu " + " ".join(sys.argv[1:]),
+        command=_command_line(),
         device=args.device,
         jobs=args.jobs,
         retrain=args.retrain,
@@ -483,6 +483,19 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _command_line() -> str:
+    """The command as typed, for provenance: a path under the current folder written relative to
+    it, so that committed results name no machine's folders."""
+    here = Path.cwd()
+    words = []
+    for word in sys.argv[1:]:
+        path = Path(word)
+        if path.is_absolute() and path.is_relative_to(here):
+            word = str(path.relative_to(here)) or "."
+        words.append(word)
+    return "bimode-edu " + " ".join(words)
+
+
 def _study(args: argparse.Namespace) -> int:
     """``reproduce --study``: the training inputs as a factor, intervals, and z_u's KL weight."""
     from .experiment.study import STUDY_SEEDS, run_study
@@ -493,7 +506,7 @@ def _study(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         jobs=args.jobs,
         published_evaluations=args.published_evaluations,
-        command="bimode-edu " + " ".join(sys.argv[1:]),
+        command=_command_line(),
         seeds=STUDY_SEEDS if args.study_seeds is None else args.study_seeds,
     )
     held = [c for c in record["claims"] if c["verdict"] == "holds"]

@@ -248,3 +248,15 @@ def test_bars_show_on_a_terminal_stay_quiet_in_a_log_unless_asked(monkeypatch):
     assert bar_disable(True) is None  # tqdm decides: a terminal shows, a pipe or log does not
     monkeypatch.setenv("BIMODE_EDU_PROGRESS", "1")
     assert bar_disable(True) is False and bar_disable(False) is True
+
+
+def test_the_recorded_command_names_no_machines_folder(tmp_path, monkeypatch):
+    """Provenance records the command with paths under the current folder made relative."""
+    from bimode_edu import cli
+
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "book" / "results"
+    monkeypatch.setattr(cli.sys, "argv", ["bimode-edu", "reproduce", "--out", str(out)])
+    assert cli._command_line() == "bimode-edu reproduce --out book/results"
+    monkeypatch.setattr(cli.sys, "argv", ["bimode-edu", "reproduce", "--out", "/elsewhere/x"])
+    assert cli._command_line() == "bimode-edu reproduce --out /elsewhere/x"  # as typed
