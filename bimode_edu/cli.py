@@ -509,13 +509,18 @@ def _study(args: argparse.Namespace) -> int:
         command=_command_line(),
         seeds=STUDY_SEEDS if args.study_seeds is None else args.study_seeds,
     )
-    held = [c for c in record["claims"] if c["verdict"] == "holds"]
-    reversed_ = [c for c in record["claims"] if c["verdict"] == "reversed"]
+    claims = record["claims"]
+    held = [c for c in claims if c["verdict"] == "holds"]
+    reversed_ = [c for c in claims if c["verdict"] == "reversed"]
+    settled = [c for c in claims if c.get("verdict_over_seeds", "not resolved") != "not resolved"]
+    seeds = record["seeds"]
     print(
-        f"{len(record['claims'])} of the paper's comparisons, measured: {len(held)} hold, "
-        f"{len(reversed_)} reversed, the rest not resolved at {record['seeds']} training "
-        f"seed{'s' if record['seeds'] > 1 else ''} per cell; wrote "
-        f"{args.out}/{args.preset}-study/ (study.md, study.json, effects.png, zu.png, evaluations)"
+        f"{len(claims)} of the paper's comparisons, measured: {len(held)} hold, "
+        f"{len(reversed_)} reversed, the rest not resolved at {seeds} training "
+        f"seed{'s' if seeds > 1 else ''} per cell"
+        + (f" ({len(settled)} also resolved by the t-interval over seeds)" if seeds > 1 else "")
+        + f"; wrote {args.out}/{args.preset}-study/ (study.md, study.json, effects.png, "
+        "factors.png, zu.png, evaluations)"
     )
     return 0
 
@@ -895,15 +900,16 @@ def _reproduce_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="run the studies instead of the 2 x 2 ablation: the four configurations with our "
         "training inputs and the paper's, 5 seeds each, with intervals; and z_u's KL weight "
-        "(46 trainings, about 5 h on two cores, of which 12 are the ablation's, published)",
+        "(46 trainings, of which 12 are the ablation's, published: about 4 h on two cores)",
     )
     c.add_argument(
         "--study-seeds",
         type=_count(1),
         default=None,
         metavar="N",
-        help="with --study: training seeds per cell (default 5); 1 is a first look in about "
-        "1.5 h (6 trainings beyond the published; its intervals cover rollouts only)",
+        help="with --study: training seeds per cell (default 5; the published study has 3). "
+        "With --published-evaluations only the seeds beyond the published are trained: each "
+        "of seeds 1-2 is 6 trainings, about 40 min on two cores",
     )
 
 

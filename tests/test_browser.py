@@ -204,9 +204,9 @@ def test_the_directives_page_shows_policies_that_wipe(page, book_url):
 def test_results_page_shows_table_figures_and_meshcat(page, book_url):
     page.goto(f"{book_url}/results.html")
     count, broken = _images_decoded(page)
-    # adherence, profiles, seeds, unseen, response, interference, and the study's two
-    assert count == 8 and not broken, f"{count} images, broken: {broken}"
-    assert "first look: one training seed per cell" in page.locator("article").inner_text()
+    # adherence, profiles, seeds, unseen, response, interference, and the study's three
+    assert count == 9 and not broken, f"{count} images, broken: {broken}"
+    assert "Three training seeds per cell" in page.locator("article").inner_text()
     tables = page.locator("article table")
     assert tables.count() >= 2  # ours and the paper's Table II (and interference, unseen levels)
     ours, paper = tables.nth(0).inner_text(), tables.nth(1).inner_text()

@@ -216,3 +216,16 @@ def test_the_books_explorer_is_the_published_bimode_policys_grid():
         assert stored["strokes"] == row["strokes"]
         assert stored["temporal"] == pytest.approx(row["temporal"], abs=0.4)
         assert stored["physical"] == pytest.approx(row["physical"], abs=0.015)
+
+
+def test_publishing_names_an_evaluations_checkpoint_by_its_cache_folder_and_keeps_a_name(tmp_path):
+    """A measured evaluation records this machine's checkpoint path; published, it holds the
+    cache folder's name only, and published again (the study republishes what it read) the
+    name stays (it once became empty: ``Path(name).parent.name``)."""
+    out = tmp_path / "policies"
+    path = str(tmp_path / "cache" / "policies" / "bimode-cpu-0123456789abcdef" / "checkpoint.pt")
+    publish({}, out, {"0123456789abcdef-grid.json": {"checkpoint": path, "rows": []}})
+    written = out / "evaluations" / "0123456789abcdef-grid.json"
+    assert json.loads(written.read_text())["checkpoint"] == "bimode-cpu-0123456789abcdef"
+    publish({}, out, {"0123456789abcdef-grid.json": json.loads(written.read_text())})
+    assert json.loads(written.read_text())["checkpoint"] == "bimode-cpu-0123456789abcdef"

@@ -96,3 +96,38 @@ def test_the_verdicts_read_the_papers_sign():
     assert stats.verdict(-0.1, {"difference": -0.05, "resolved": True}) == "holds"
     assert stats.verdict(-0.1, {"difference": 0.05, "resolved": True}) == "reversed"
     assert stats.verdict(-0.1, {"effect": -0.05, "resolved": False}) == "not resolved"
+
+
+def test_t_quantiles_match_the_tables_and_bad_input_is_refused():
+    for df, q in ((1, 12.706), (2, 4.303), (4, 2.776), (10, 2.228), (float("inf"), 1.960)):
+        assert stats.t_quantile(0.975, df) == pytest.approx(q, abs=1e-3)
+    assert stats.t_quantile(0.025, 3) == pytest.approx(-3.182, abs=1e-3)
+    assert stats.t_quantile(0.5, 2.5) == pytest.approx(0.0, abs=1e-9)
+    with pytest.raises(ValueError, match="df=0"):
+        stats.t_quantile(0.975, 0)
+    with pytest.raises(ValueError, match=r"p=1\.5"):
+        stats.t_quantile(1.5, 3)
+
+
+def test_welch_on_known_values_and_one_seed_gives_no_interval():
+    w = stats.welch({"a": [1.0, 2.0, 3.0], "b": [4.0, 5.0, 6.0]}, {"a": 1.0, "b": -1.0})
+    assert w["seed_df"] == pytest.approx(4.0)
+    half = 2.776445 * np.sqrt(2 / 3)
+    assert w["seed_ci"] == pytest.approx([-3 - half, -3 + half], abs=1e-5) and w["seed_resolved"]
+    one = stats.welch({"a": [1.0], "b": [4.0, 5.0]}, {"a": 1.0, "b": -1.0})
+    assert np.isnan(one["seed_ci"]).all() and not one["seed_resolved"]
+
+
+def test_two_seeds_far_apart_resolve_in_the_bootstrap_but_not_over_seeds():
+    """The bootstrap resamples two seeds from themselves, too narrow at that count; the Welch
+    t-interval over the seeds (1 degree of freedom) keeps the verdict open."""
+    cells = {
+        "off": [_rows(offset_t=1.0, noise=0.05, seed=1), _rows(offset_t=0.2, noise=0.05, seed=2)],
+        "on": [_rows(noise=0.05, seed=3), _rows(noise=0.05, seed=4)],
+    }
+    d = stats.Resampler(cells, REFERENCE).difference("off", "on", "temporal", "mde")
+    assert d["resolved"] and d["ci"][0] > 0
+    assert not d["seed_resolved"] and d["seed_ci"][0] < 0 < d["seed_ci"][1]
+    assert stats.verdict(0.1, d) == "holds" and stats.verdict(0.1, d, "seed_resolved") == (
+        "not resolved"
+    )

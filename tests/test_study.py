@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from bimode_edu.experiment import study
@@ -38,7 +39,14 @@ def test_the_quick_study_writes_everything_and_rebuilds_from_what_it_published(
 ):
     record = study.run_study("quick", tmp_path / "first", progress=False, seeds=2)
     folder = tmp_path / "first" / "quick-study"
-    for name in ("study.md", "study.json", "effects.png", "zu.png", "policies/runs.json"):
+    for name in (
+        "study.md",
+        "study.json",
+        "effects.png",
+        "factors.png",
+        "zu.png",
+        "policies/runs.json",
+    ):
         assert (folder / name).is_file(), name
     runs = study.study_runs("quick", seeds=2)
     assert set(record["provenance"]["policies"]) == {r.label for r in runs}
@@ -50,7 +58,17 @@ def test_the_quick_study_writes_everything_and_rebuilds_from_what_it_published(
             assert 0 <= lo <= hi <= 45, m["task tsr"]
     # 2 inputs x 2 axes x (3 configurations against Bi-MoDe + 2 main effects)
     assert len(record["claims"]) == 20
-    assert {c["verdict"] for c in record["claims"]} <= {"holds", "reversed", "not resolved"}
+    assert {c["verdict"] for c in record["claims"]} <= set(study.VERDICTS)
+    # two seeds per cell: every claim also has its Welch t-interval over the seeds
+    # (no interval where a cell has fewer than two seeds with a line: the quick preset's policies
+    # may draw none on the physical axis; the claim is then not resolved over the seeds)
+    for c in record["claims"]:
+        lo, hi = c["seed_ci"]
+        assert c["verdict_over_seeds"] in study.VERDICTS, c
+        assert lo <= hi if np.isfinite(lo) else c["verdict_over_seeds"] == "not resolved", c
+    counts = study.verdict_counts(record, "verdict_over_seeds")
+    assert sum(sum(v.values()) for v in counts.values()) == 20
+    assert "Welch t" in (folder / "study.md").read_text()
     assert set(record["zu"]) == {"0.3", "0.003"} and record["zu"]["0.003"]["seeds"] == 1
     index = json.loads((folder / "policies" / "index.json").read_text())
     measured = record["provenance"]["measured_here"] + record["provenance"]["read"]

@@ -10,10 +10,17 @@ rollouts (MDE through the three group means; the TSR as a share), and averages o
 seeds. :data:`DRAWS` draws from a fixed generator, so an interval is the same every time.
 Differences resample each configuration independently (their trainings are); a difference is
 *resolved* when its 95 % interval excludes zero.
+
+With few training seeds the bootstrap's seed level is too narrow: it resamples n seeds from
+themselves, so its spread over seeds is (n - 1) / n of the seeds' own (half of it at two). Every
+difference and main effect therefore also gets a Welch t-interval over the training seeds alone
+(each seed's metric from all its rollouts, Welch-Satterthwaite degrees of freedom), and is
+*resolved over seeds* when that one excludes zero too; it needs two seeds per cell.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 import zlib
 from collections.abc import Mapping, Sequence
@@ -141,11 +148,17 @@ class Resampler:
         lo, hi = interval(self.draws(cell, axis, metric))
         return {"mean": _nanmean(per_seed), "per_seed": per_seed, "ci": [lo, hi]}
 
+    def per_seed(self, cell: str, axis: str | None, metric: str) -> list[float]:
+        """The metric of each training seed of a cell, from all its rollouts."""
+        return [_metric_of(rows, self.reference, axis, metric) for rows in self.cells[cell]]
+
     def difference(self, a: str, b: str, axis: str | None, metric: str) -> dict:
-        """metric(a) - metric(b), its interval, and whether it resolves (excludes 0)."""
+        """metric(a) - metric(b), its interval, and whether it resolves (excludes 0); with its
+        Welch t-interval over the training seeds (:func:`welch`)."""
         lo, hi = interval(self.draws(a, axis, metric) - self.draws(b, axis, metric))
         point = self.point(a, axis, metric) - self.point(b, axis, metric)
-        return {"difference": point, "ci": [lo, hi], "resolved": bool(lo > 0 or hi < 0)}
+        seeds = welch({c: self.per_seed(c, axis, metric) for c in (a, b)}, {a: 1.0, b: -1.0})
+        return {"difference": point, "ci": [lo, hi], "resolved": bool(lo > 0 or hi < 0), **seeds}
 
     def main_effect(self, with_factor: set[str], axis: str | None, metric: str) -> dict:
         """A factor's main effect: the mean metric of the cells that have it minus that of the
@@ -160,14 +173,94 @@ class Resampler:
 
         lo, hi = interval(effect(lambda c: self.draws(c, axis, metric)))
         point = float(effect(lambda c: self.point(c, axis, metric)))
-        return {"effect": point, "ci": [lo, hi], "resolved": bool(lo > 0 or hi < 0)}
+        weights = {c: 1 / len(on) for c in on} | {c: -1 / len(off) for c in off}
+        seeds = welch({c: self.per_seed(c, axis, metric) for c in weights}, weights)
+        return {"effect": point, "ci": [lo, hi], "resolved": bool(lo > 0 or hi < 0), **seeds}
 
 
-def verdict(paper_difference: float, ours: dict) -> str:
+def welch(
+    per_seed: Mapping[str, Sequence[float]], weights: Mapping[str, float], coverage=COVERAGE
+) -> dict:
+    """The Welch t-interval of sum_c w_c * mean_c over independent cells, each mean over its
+    training seeds' values: ``seed_ci`` (NaN where a cell has fewer than two finite values),
+    ``seed_df`` (Welch-Satterthwaite) and ``seed_resolved`` (the interval excludes 0)."""
+    point, var, denom = 0.0, 0.0, 0.0
+    for cell, w in weights.items():
+        x = np.asarray(per_seed[cell], dtype=float)
+        x = x[np.isfinite(x)]
+        if len(x) < 2:
+            return {"seed_ci": [math.nan, math.nan], "seed_df": math.nan, "seed_resolved": False}
+        term = w * w * float(np.var(x, ddof=1)) / len(x)
+        point, var, denom = point + w * float(x.mean()), var + term, denom + term**2 / (len(x) - 1)
+    df = var**2 / denom if denom > 0 else math.inf
+    half = t_quantile(0.5 + coverage / 2, df) * math.sqrt(var)
+    lo, hi = point - half, point + half
+    return {"seed_ci": [lo, hi], "seed_df": df, "seed_resolved": bool(lo > 0 or hi < 0)}
+
+
+def t_quantile(p: float, df: float) -> float:
+    """The p-quantile of Student's t with ``df`` (> 0, not necessarily whole) degrees of
+    freedom, by bisection on its CDF (numpy has none, and scipy is not a dependency)."""
+    if not 0 < p < 1 or not df > 0:
+        raise ValueError(f"t_quantile(p={p!r}, df={df!r}): expected 0 < p < 1 and df > 0")
+    if math.isinf(df):
+        df = 1e12
+    lo, hi = -1.0, 1.0
+    while _t_cdf(lo, df) > p:
+        lo *= 2
+    while _t_cdf(hi, df) < p:
+        hi *= 2
+    for _ in range(200):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _t_cdf(mid, df) < p else (lo, mid)
+        if hi - lo < 1e-12 * max(1.0, abs(mid)):
+            break
+    return (lo + hi) / 2
+
+
+def _t_cdf(t: float, df: float) -> float:
+    """Student's t CDF: 1 - I_x(df/2, 1/2) / 2 at x = df / (df + t^2), for t >= 0."""
+    tail = 0.5 * _betainc(df / 2, 0.5, df / (df + t * t), t * t / (df + t * t))
+    return 1 - tail if t >= 0 else tail
+
+
+def _betainc(a: float, b: float, x: float, y: float | None = None) -> float:
+    """The regularised incomplete beta function I_x(a, b), by its continued fraction (Lentz);
+    ``y``: 1 - x where the caller knows it more precisely than 1 - x rounds."""
+    y = 1 - x if y is None else y
+    if x <= 0:
+        return 0.0
+    if y <= 0:
+        return 1.0
+    if x > (a + 1) / (a + b + 2):  # the fraction converges fast on this side only
+        return 1 - _betainc(b, a, y, x)
+    log_front = a * math.log(x) + b * math.log(y) - math.log(a)
+    log_front -= math.lgamma(a) + math.lgamma(b) - math.lgamma(a + b)
+    tiny, f, c, d = 1e-300, 1.0, 1.0, 0.0
+    for i in range(400):
+        m = i // 2
+        if i == 0:
+            num = 1.0
+        elif i % 2 == 0:
+            num = m * (b - m) * x / ((a + 2 * m - 1) * (a + 2 * m))
+        else:
+            num = -(a + m) * (a + b + m) * x / ((a + 2 * m) * (a + 2 * m + 1))
+        d = 1 + num * d
+        d = 1 / (d if abs(d) > tiny else tiny)
+        c = 1 + num / c
+        c = c if abs(c) > tiny else tiny
+        f *= c * d
+        if abs(1 - c * d) < 1e-15:
+            break
+    return math.exp(log_front) * (f - 1)
+
+
+def verdict(paper_difference: float, ours: dict, resolved: str = "resolved") -> str:
     """Whether the paper's ordering (the sign of its difference) holds here: "holds" (the same
-    sign, resolved), "reversed" (the other sign, resolved), or "not resolved"."""
+    sign, resolved), "reversed" (the other sign, resolved), or "not resolved"; ``resolved``
+    names the flag read ("seed_resolved": the t-interval over training seeds)."""
     key = "difference" if "difference" in ours else "effect"
-    if not ours["resolved"]:
+    if not ours[resolved]:
         return "not resolved"
     return "holds" if np.sign(ours[key]) == np.sign(paper_difference) else "reversed"
 

@@ -148,6 +148,7 @@ AXES = ("physical", "temporal")
 #: grid with z_u drawn from the prior; "posterior": z_u's posterior and its mismatch).
 FILE_KIND = {"grid": "grid", "unseen": "unseen", "prior": "grid", "posterior": "posterior"}
 RUNS_FILE = "runs.json"
+VERDICTS = ("holds", "reversed", "not resolved")
 
 
 def _measurements(run: Run) -> tuple[str, ...]:
@@ -420,6 +421,7 @@ def _claim(inputs: str, claim: str, axis: str, paper: float, ours: dict) -> dict
         "paper": paper,
         **ours,
         "verdict": stats.verdict(paper, ours),
+        "verdict_over_seeds": stats.verdict(paper, ours, "seed_resolved"),
     }
 
 
@@ -427,6 +429,14 @@ def _zu_analysis(runs: list[Run], results: dict, reference: dict) -> dict:
     """Per z_u KL weight: the posterior (z_u's KL to the prior, the spread of its mean, its
     sigma) and the MDE with z_u = 0 against z_u drawn from the prior, over ZU_SEEDS seeds."""
     out = {}
+    by_weight = {
+        f"{w:g}": [
+            results[f"grid {r.label}"]["rows"] for r in runs if r.in_zu_study and r.w_kl_u == w
+        ]
+        for w in ZU_KL_WEIGHTS
+    }
+    weights = stats.Resampler(by_weight, reference)
+    paper = f"{PolicyConfig.w_kl:g}"
     for w in ZU_KL_WEIGHTS:
         chosen = [r for r in runs if r.in_zu_study and r.w_kl_u == w]
         zero = [results[f"grid {r.label}"]["rows"] for r in chosen]
@@ -446,6 +456,10 @@ def _zu_analysis(runs: list[Run], results: dict, reference: dict) -> dict:
                 axis: sampler.difference("prior", "zero", axis, "mde") for axis in AXES
             },
             "tsr": {mode: sampler.summary(mode, None, "tsr") for mode in ("zero", "prior")},
+            # z_u = 0 at this weight minus at the paper's: what a z_u that carries costs
+            "minus_paper_weight": {
+                axis: weights.difference(f"{w:g}", paper, axis, "mde") for axis in AXES
+            },
         }
     return out
 
@@ -456,13 +470,16 @@ def _write(folder: Path, record: dict, results: dict, names: dict[str, str]) -> 
     import matplotlib.pyplot as plt
 
     from ..learning.policy import publish
-    from ..plots.study import plot_main_effects, plot_zu
+    from ..plots.study import plot_factor_effects, plot_main_effects, plot_zu
     from ..runtime.files import atomic_write, save_figure
 
     publish({}, folder / "policies", {names[key]: results[key] for key in names})
     runs = {"format": STUDY_FORMAT, "policies": record["provenance"]["policies"]}
     write_json(folder / "policies" / RUNS_FILE, runs, strict=True)
-    for name, fig in (("effects.png", plot_main_effects(record)), ("zu.png", plot_zu(record))):
+    figures = {"effects.png": plot_main_effects, "factors.png": plot_factor_effects}
+    figures["zu.png"] = plot_zu
+    for name, draw in figures.items():
+        fig = draw(record)
         save_figure(fig, folder / name)
         plt.close(fig)
     write_json(folder / "study.json", record, strict=True)
@@ -488,17 +505,40 @@ def _percent(s: dict) -> str:
 INPUTS_WORDS = {"ours": "our training inputs", "paper": "the paper's training inputs"}
 
 
+def _seed_ci(s: dict, digits: int = 3) -> str:
+    """The Welch t-interval over training seeds as ``[lo, hi]``, or a dash (one seed)."""
+    lo, hi = s.get("seed_ci", [float("nan")] * 2)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "–"
+    return f"[{lo:+.{digits}f}, {hi:+.{digits}f}]"
+
+
 def claims_markdown(record: dict) -> str:
     """The paper's comparisons (each configuration against Bi-MoDe, each factor's main effect),
-    per input setting: the paper's difference, ours with its interval, and the verdict."""
-    lines = ["| Inputs | Claim (MDE) | Axis | Paper | Here [95 % interval] | Verdict |"]
-    lines.append("|---|---|---|:-:|:-:|---|")
+    per input setting: the paper's difference, ours with its bootstrap interval and verdict, and
+    the Welch t-interval over training seeds with its verdict."""
+    lines = [
+        "| Inputs | Claim (MDE) | Axis | Paper | Here [95 % bootstrap] | Verdict | "
+        "Over seeds [95 % Welch t] | Verdict over seeds |"
+    ]
+    lines.append("|---|---|---|:-:|:-:|---|:-:|---|")
     for c in record["claims"]:
+        over_seeds = c.get("verdict_over_seeds", "–") if record["seeds"] > 1 else "–"
         lines.append(
             f"| {c['inputs']} | {c['claim']} | {c['axis']} | {c['paper']:+.3f} | "
-            f"{_ci(c, sign='+')} | {c['verdict']} |"
+            f"{_ci(c, sign='+')} | {c['verdict']} | {_seed_ci(c)} | {over_seeds} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def verdict_counts(record: dict, key: str = "verdict") -> dict[str, dict[str, int]]:
+    """inputs -> verdict -> how many of the paper's claims got it (``key``: "verdict", the
+    bootstrap's, or "verdict_over_seeds", the t-interval's)."""
+    counts: dict[str, dict[str, int]] = {}
+    for c in record["claims"]:
+        row = counts.setdefault(c["inputs"], {v: 0 for v in VERDICTS})
+        row[c.get(key, "not resolved")] += 1
+    return counts
 
 
 def study_markdown(record: dict) -> str:
@@ -519,6 +559,13 @@ def study_markdown(record: dict) -> str:
             "training; no verdict here is about training seeds.**",
             "",
         ]
+    else:
+        lines += [
+            f"With {record['seeds']} seeds the bootstrap's seed level is narrow (it resamples "
+            "the seeds from themselves), so each claim also gets a Welch t-interval over the "
+            "training seeds alone; a claim is settled here only where both resolve it.",
+            "",
+        ]
     head = "| Configuration | TSR (% of rollouts) | Physical MDE ↓ | Temporal MDE ↓ | "
     head += "Physical slope | Temporal slope |"
     for inputs, rows in record["table"].items():
@@ -533,9 +580,17 @@ def study_markdown(record: dict) -> str:
         lines.append("")
     lines += ["## The paper's claims, here", "", claims_markdown(record)]
     lines += ["## The training inputs as a factor (ours minus the paper's, mean MDE)", ""]
-    lines += ["| Axis | MDE difference [95 % interval] | Resolved |", "|---|:-:|:-:|"]
+    lines += [
+        "| Axis | MDE difference [95 % bootstrap] | Resolved | Over seeds [95 % Welch t] | "
+        "Resolved over seeds |",
+        "|---|:-:|:-:|:-:|:-:|",
+    ]
     for axis, e in record["inputs_effect"].items():
-        lines.append(f"| {axis} | {_ci(e, sign='+')} | {'yes' if e['resolved'] else 'no'} |")
+        over = ("yes" if e.get("seed_resolved") else "no") if record["seeds"] > 1 else "–"
+        lines.append(
+            f"| {axis} | {_ci(e, sign='+')} | {'yes' if e['resolved'] else 'no'} | "
+            f"{_seed_ci(e)} | {over} |"
+        )
     lines += ["", "## z_u's KL weight (decoder conditioned, our inputs)", ""]
     lines.append(
         "| w_kl_u | KL of z_u | spread of z_u's mean | temporal MDE, z_u = 0 | temporal MDE, "
@@ -551,5 +606,22 @@ def study_markdown(record: dict) -> str:
             f"{_ci(z['prior_minus_zero']['temporal'], sign='+')} | "
             f"{_ci(z['mde']['zero']['physical'])} | {_ci(z['mde']['prior']['physical'])} | "
             f"{_ci(z['prior_minus_zero']['physical'], sign='+')} |"
+        )
+    lines += [
+        "",
+        "What a z_u that carries costs: MDE with z_u = 0 at each weight minus at the paper's "
+        f"({PolicyConfig.w_kl:g}).",
+        "",
+        "| w_kl_u | temporal [95 % bootstrap] | over seeds [Welch t] | physical [95 % bootstrap] "
+        "| over seeds [Welch t] |",
+        "|---|:-:|:-:|:-:|:-:|",
+    ]
+    for w, z in record["zu"].items():
+        d = z.get("minus_paper_weight")
+        if d is None or w == f"{PolicyConfig.w_kl:g}":
+            continue
+        lines.append(
+            f"| {w} | {_ci(d['temporal'], sign='+')} | {_seed_ci(d['temporal'])} | "
+            f"{_ci(d['physical'], sign='+')} | {_seed_ci(d['physical'])} |"
         )
     return "\n".join(lines) + "\n"

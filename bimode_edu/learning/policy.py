@@ -327,8 +327,11 @@ def publish(
         }
     published_evaluations = {}
     for file, record in (evaluations or {}).items():
-        if isinstance(record.get("checkpoint"), str):  # this machine's cache path: the name only
-            record = {**record, "checkpoint": Path(record["checkpoint"]).parent.name}
+        kept = record.get("checkpoint")
+        # this machine's cache path (.../<cache folder>/checkpoint.pt): the folder's name only; a
+        # published evaluation published again already holds that name, kept as it is
+        if isinstance(kept, str) and ("/" in kept or os.sep in kept):
+            record = {**record, "checkpoint": Path(kept).parent.name}
         target = write_json(out / EVALUATIONS_DIR / file, record)  # as the cache writes it
         published_evaluations[file] = sha256_file(target)
     index = {

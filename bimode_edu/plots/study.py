@@ -74,3 +74,48 @@ def plot_zu(record: dict):
         ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_factor_effects(record: dict):
+    """Each factor's main effect on MDE (the mean MDE of the cells with it minus those without;
+    below 0: the factor helps), per axis, with our training inputs and with the paper's, beside
+    the paper's own effect and the training inputs' effect: the bootstrap interval as a thick
+    bar, the Welch t-interval over training seeds as a thin one (two or more seeds)."""
+    rows = [("decoder conditioning", "decoder\nconditioning"), ("no z_u", "no z_u")]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=False)
+    paper = {(c["claim"], c["axis"]): c["paper"] for c in record["claims"]}
+    for ax, axis in zip(axes, ("physical", "temporal"), strict=True):
+        ticks = []
+        for k, (factor, label) in enumerate(rows):
+            for j, inputs in enumerate(record["main_effects"]):
+                e = record["main_effects"][inputs][factor][axis]
+                _effect_bar(ax, k + (j - 0.5) * 0.3, e, INPUT_COLOURS[inputs])
+            ax.plot(k + 0.3, paper[(f"main effect of {factor}", axis)], "k*", ms=9)
+            ticks.append(label)
+        _effect_bar(ax, len(rows), record["inputs_effect"][axis], "tab:green")
+        ticks.append("our inputs\n(vs the paper's)")
+        ax.axhline(0, color="0.3", lw=0.8)
+        ax.set_xticks(range(len(ticks)), ticks)
+        ax.set_ylabel(f"effect on {axis} MDE (< 0 helps)")
+        ax.grid(axis="y", alpha=0.3)
+    handles = [
+        plt.Line2D([], [], color=INPUT_COLOURS["ours"], marker="o", label="our training inputs"),
+        plt.Line2D([], [], color=INPUT_COLOURS["paper"], marker="o", label="the paper's inputs"),
+        plt.Line2D([], [], color="k", marker="*", ls="", label="the paper's Table II"),
+    ]
+    axes[0].legend(handles=handles, fontsize=8)
+    n = record["seeds"]
+    thin = "; thin: Welch t over the seeds" if n > 1 else ""
+    seeds = f"{n} training seed{'s' if n > 1 else ''}"
+    fig.suptitle(f"Main effects, {seeds} per cell (thick: 95 % bootstrap{thin})")
+    fig.tight_layout()
+    return fig
+
+
+def _effect_bar(ax, x: float, e: dict, colour: str) -> None:
+    """One effect: its point, its bootstrap interval (thick) and Welch t-interval (thin)."""
+    lo, hi = e.get("seed_ci", [np.nan, np.nan])
+    if np.isfinite(lo) and np.isfinite(hi):
+        ax.plot([x, x], [lo, hi], color=colour, lw=1, alpha=0.7)
+    ax.plot([x, x], e["ci"], color=colour, lw=5, alpha=0.5, solid_capstyle="butt")
+    ax.plot(x, e["effect"], "o", color=colour)
