@@ -44,7 +44,7 @@ def plot_main_effects(record: dict):
 def plot_zu(record: dict):
     """Against z_u's KL weight: how much z_u carries (its KL to the prior, and how far its
     posterior mean moves from sample to sample), and the temporal and physical MDE with z_u = 0
-    (the paper's inference) and with z_u drawn from the prior."""
+    (the paper's inference) and with z_u drawn from the prior, each training seed marked."""
     zu = record["zu"]
     w = np.array([z["w_kl_u"] for z in zu.values()])
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
@@ -69,6 +69,8 @@ def plot_zu(record: dict):
             label = "z_u = 0" if mode == "zero" else "z_u ~ prior"
             x = w * (1.08 if mode == "prior" else 1.0)
             ax.errorbar(x, mean, yerr=err, fmt="o-", capsize=3, color=colour, label=label)
+            for xi, v in zip(x, s, strict=True):  # each training seed: a failing one shows
+                ax.plot([xi] * len(v["per_seed"]), v["per_seed"], "x", color=colour, ms=5)
         ax.set(xscale="log", xlabel="w_kl_u", ylabel=f"{axis} MDE", title=f"{axis} adherence")
         ax.set_ylim(bottom=0)
         ax.legend(fontsize=8)
