@@ -70,6 +70,11 @@ def test_the_quick_study_writes_everything_and_rebuilds_from_what_it_published(
     assert sum(sum(v.values()) for v in counts.values()) == 20
     assert "Welch t" in (folder / "study.md").read_text()
     assert set(record["zu"]) == {"0.3", "0.003"} and record["zu"]["0.003"]["seeds"] == 1
+    # a weight against the paper's: the paper's weight against itself is exactly 0
+    for axis in ("physical", "temporal"):
+        itself = record["zu"]["0.3"]["minus_paper_weight"][axis]
+        assert np.nan_to_num(itself["difference"]) == 0 and not itself["resolved"], itself
+        assert "difference" in record["zu"]["0.003"]["minus_paper_weight"][axis]
     index = json.loads((folder / "policies" / "index.json").read_text())
     measured = record["provenance"]["measured_here"] + record["provenance"]["read"]
     assert len(index["evaluations"]) == measured
