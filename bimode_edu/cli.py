@@ -154,7 +154,9 @@ def _train(args: argparse.Namespace) -> int:
     device = resolve_device(args.device)
     out = check_output_dir(args.out or f"out/train/{args.config}-{args.preset}-s{args.seed}")
     resume = args.resume
-    check_training_output(out, resume)  # before any work: a checkpoint there says how to go on
+    # before any work (the dataset may take a minute): a checkpoint there says how to go on,
+    # and one to resume is read and compared
+    check_training_output(out, resume, config, args.seed, device)
     if resume and not (out / CHECKPOINT).exists():
         print(
             f"bimode-edu train: --resume: {out} holds no {CHECKPOINT}, so nothing to resume; "
@@ -440,6 +442,10 @@ def _reproduce(args: argparse.Namespace) -> int:
             f"--study-seeds {args.study_seeds}: it sets the study's seeds; add --study "
             "(the 2 x 2 ablation's seeds are --seeds)"
         )
+    if args.study_seeds is not None:
+        from .experiment.study import check_study_seeds
+
+        check_study_seeds(args.study_seeds, args.preset)
     resolve_device(args.device)
     check_output_dir(args.out)
     if args.study:
@@ -528,6 +534,8 @@ def _study(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     if args.stops:
         return _bench_stops(args)
+    if args.notebooks is not None:
+        return _bench_notebooks(args)
     from .experiment.bench import run_benchmarks
 
     result = run_benchmarks(
@@ -542,6 +550,24 @@ def _bench(args: argparse.Namespace) -> int:
     else:
         for key, value in result.items():
             print(f"{key:32s} {value:,.2f}" if isinstance(value, float) else f"{key:32s} {value}")
+    return 0
+
+
+def _bench_notebooks(args: argparse.Namespace) -> int:
+    """``bench --notebooks``: each notebook's wall time, from an empty cache and warm."""
+    from .experiment.notebook_times import machine, markdown_table, notebook_times
+
+    where = machine()
+    print(
+        f"running every notebook in {args.notebooks}/ in full mode on {where} ...", file=sys.stderr
+    )
+    times = notebook_times(
+        Path(args.notebooks), say=lambda line: print(line, file=sys.stderr, flush=True)
+    )
+    if args.json:
+        print(json.dumps({"machine": where, "notebooks": times}))
+    else:
+        print(markdown_table(times, where), end="")
     return 0
 
 
@@ -916,24 +942,116 @@ def _reproduce_options(c: argparse.ArgumentParser) -> None:
 def _exercises_options(c: argparse.ArgumentParser) -> None:
     """the notebooks' exercises: list them, write the solved or the student notebooks, or grade
     submitted notebooks"""
+    from .exercises.grader import CELL_TIMEOUT_S, POINTS, TIMEOUT_S
+
+    c.formatter_class = argparse.RawDescriptionHelpFormatter
+    c.description = (
+        "The notebooks' exercises: list them, write the solved or the student notebooks, or grade "
+        "submitted notebooks."
+    )
+    c.epilog = (
+        "grade RUNS THE STUDENTS' CODE, as you, with your files and network: every cell of every\n"
+        "notebook given. Run it where that does no harm, e.g. in a container that sees only the\n"
+        "submissions, read-only, and no network:\n\n"
+        '  docker run --rm -v "$PWD/submissions:/work:ro" -w /work --network none IMAGE \\\n'
+        "      sh -c 'bimode-edu exercises grade --json *.ipynb' > grades.json\n\n"
+        "(IMAGE: one with bimode-edu installed), or as a throwaway user account or VM.\n\n"
+        "Each notebook runs from a copy in a temporary folder, in a fresh kernel; then the\n"
+        "package's checks run again on the answers it defined, by name: what it printed counts\n"
+        "for nothing. Points per exercise passed: "
+        f"implement {POINTS['implement']}, predict {POINTS['predict']}, "
+        f"explore {POINTS['explore']}.\n"
+        "Exit code: 0 every exercise passed, 1 some did not, 2 some notebook could not be\n"
+        "graded (missing, unreadable, its kernel died or did not stop) or the command was\n"
+        "refused. BIMODE_EDU_QUICK=1 runs the notebooks in quick mode."
+    )
+    c.usage = "%(prog)s {list,solve,student,grade} [NOTEBOOK ...] [options]"
     c.add_argument(
         "action",
         choices=["list", "solve", "student", "grade"],
         help="list: every exercise and what it teaches; solve / student: write the notebooks "
         "with every exercise solved / blank into --out; grade: run the NOTEBOOKs given and "
-        "report each exercise's check",
+        "check each exercise's answer (it runs their code: see below)",
     )
-    c.add_argument("notebooks", nargs="*", help="with grade: the submitted notebooks")
+    notebooks = c.add_argument(
+        "notebooks",
+        nargs="+",
+        default=[],
+        metavar="NOTEBOOK",
+        help="with grade: the submitted notebooks (options may come before or after them)",
+    )
+    # nargs="+", not "*": argparse would match an empty "*" at once after the action, and refuse
+    # the notebooks of `grade --json NB ...`; "+" waits for them. None is an error of its own.
+    notebooks.required = False
     c.add_argument("--from", dest="source", default=None, help="notebook folder (default: ours)")
-    c.add_argument("--out", default=None, help="with solve / student: the folder to write into")
-    c.add_argument("--json", action="store_true", help="with grade: one JSON object")
+    c.add_argument(
+        "--out",
+        default=None,
+        help="with solve / student: the folder to write into. A notebook already there is "
+        "refused (a student's answers would be lost) unless --force; the notebooks are moved "
+        "into place only once all are written, so a failure (a full disk) leaves none of them",
+    )
+    c.add_argument(
+        "--force",
+        action="store_true",
+        help="with solve / student: overwrite the notebooks of the same names in --out",
+    )
+    c.add_argument(
+        "--json",
+        action="store_true",
+        help="with grade: print one JSON object (every notebook's report and the totals) instead "
+        "of the lines",
+    )
+    c.add_argument(
+        "--json-out",
+        default=None,
+        metavar="FILE",
+        help="with grade: also write that JSON object to FILE",
+    )
+    c.add_argument(
+        "--cell-timeout",
+        type=float,
+        default=CELL_TIMEOUT_S,
+        metavar="S",
+        help="with grade: the most one cell, or one exercise's check, may run; a cell past it is "
+        f"interrupted and named, and the notebook goes on (default {CELL_TIMEOUT_S:g})",
+    )
+    c.add_argument(
+        "--timeout",
+        type=float,
+        default=TIMEOUT_S,
+        metavar="S",
+        help="with grade: the most one notebook's cells may run in all; the cells after it are "
+        f"skipped (default {TIMEOUT_S:g})",
+    )
+    c.add_argument(
+        "--notebook",
+        type=_count(1),
+        default=None,
+        metavar="N",
+        help="with grade: which of our notebooks the submissions are (default: from each file's "
+        "name, 01_... or alice_01_..., else from its exercise cells)",
+    )
+
+
+#: What each exercises action does with every exercise (it takes no ids).
+_EXERCISES_WHAT = {
+    "list": "lists every exercise",
+    "solve": "writes every notebook of --from, each exercise solved, into --out",
+    "student": "writes every notebook of --from, each exercise blank, into --out",
+}
 
 
 def _exercises(args: argparse.Namespace) -> int:
     from .exercises import EXERCISES
-    from .exercises.notebooks import grade, write_versions
-    from .runtime.files import PACKAGE, check_output_dir
+    from .exercises.notebooks import write_versions
+    from .runtime.files import PACKAGE, check_output_dir, write_json
 
+    if args.action != "grade" and args.notebooks:
+        raise ValueError(
+            f"exercises {args.action}: takes no exercise ids or notebooks (got "
+            f"{' '.join(args.notebooks)}); it {_EXERCISES_WHAT[args.action]}"
+        )
     if args.action == "list":
         for eid, ex in EXERCISES.items():
             print(f"{eid:4s} {ex.kind:9s} {ex.title:45s} {ex.teaches}")
@@ -943,21 +1061,45 @@ def _exercises(args: argparse.Namespace) -> int:
             raise ValueError(f"exercises {args.action}: --out FOLDER is needed")
         source = Path(args.source) if args.source else PACKAGE.parent / "notebooks"
         out = check_output_dir(args.out)
-        written = write_versions(source, out, solved=args.action == "solve")
+        written = write_versions(source, out, solved=args.action == "solve", force=args.force)
         what = "solved" if args.action == "solve" else "blank, as students get them"
         print(f"wrote {len(written)} notebooks, every exercise {what}, to {out}/")
         return 0
     if not args.notebooks:
         raise ValueError("exercises grade: give the submitted notebooks (NOTEBOOK ...)")
-    reports = [grade(n) for n in args.notebooks]
+    from .exercises.grader import grade_batch, keep_output_private, report_lines, total_lines
+    from .runtime.interrupts import keeping
+
+    if args.json_out:
+        check_output_dir(Path(args.json_out).parent, "--json-out")
+    keep_output_private()
+    done: list[dict] = []
+
+    def printed(report: dict) -> None:
+        done.append(report)
+        if not args.json:
+            print("\n".join(report_lines(report)), flush=True)
+
+    def described() -> str | None:
+        if not done or args.json:
+            return None
+        return f"the reports of {len(done)} of {len(args.notebooks)} notebooks, printed above"
+
+    with keeping(described):
+        batch = grade_batch(
+            args.notebooks,
+            cell_timeout=args.cell_timeout,
+            timeout=args.timeout,
+            number=args.notebook,
+            on_report=printed,
+        )
+    if args.json_out:
+        write_json(args.json_out, batch, strict=True)
     if args.json:
-        print(json.dumps(reports, indent=2))
-        return 0
-    for report in reports:
-        print(f"{report['notebook']}: {report['passed']} of {report['of']} exercises passed")
-        for eid, r in report["exercises"].items():
-            print(f"  {eid:4s} {r['status']:8s} {r['message']}")
-    return 0
+        print(json.dumps(batch, indent=2), flush=True)
+    else:
+        print("\n".join(total_lines(batch)), flush=True)
+    return batch["exit_code"]
 
 
 def _bench_options(c: argparse.ArgumentParser) -> None:
@@ -985,6 +1127,15 @@ def _bench_options(c: argparse.ArgumentParser) -> None:
         action="store_true",
         help="instead: how long each long command takes to stop after Ctrl-C or SIGTERM, "
         "stopped midway in a temporary folder (about 5 min)",
+    )
+    c.add_argument(
+        "--notebooks",
+        nargs="?",
+        const="notebooks",
+        default=None,
+        metavar="DIR",
+        help="instead: each notebook's wall time in full mode, from an empty cache and warm "
+        "(DIR default notebooks/; about 15 min)",
     )
     c.add_argument(
         "--no-export",
@@ -1030,46 +1181,76 @@ def _bars_without_semaphores() -> None:
     tqdm.set_lock(threading.RLock())
 
 
-def _end_bars() -> None:
-    """Close every progress bar still on the screen, so that what follows starts a line."""
+def _end_bars() -> bool:
+    """Close every progress bar still on the screen, so that what follows starts a line; True if
+    one was drawn (its line is then ended)."""
     from tqdm import tqdm
 
-    for bar in list(getattr(tqdm, "_instances", ())):
+    bars = list(getattr(tqdm, "_instances", ()))
+    for bar in bars:
         bar.close()
+    return any(not bar.disable for bar in bars)
 
 
-def main(argv: list[str] | None = None) -> int:
-    from .runtime.interrupts import handle_signals, stop_requested
+def run() -> int:
+    """The ``bimode-edu`` command as a process: :func:`main` on the command line; a stop that
+    comes once its work has ended gets one line and the command's own exit code, not a silent
+    -15 (:mod:`~bimode_edu.runtime.interrupts`)."""
+    from .runtime.interrupts import exit_after_cleanup
+
+    code = [1]  # should main end in a traceback: Python's own code
+    exit_after_cleanup(lambda: code[0])
+    code[0] = main(process=True)
+    return code[0]
+
+
+def main(argv: list[str] | None = None, process: bool = False) -> int:
+    """Run one ``bimode-edu`` command (``argv``, default the command line) and return its exit
+    code: 0 done, 2 refused or failed in one line, 130 stopped. ``process``: see :func:`run`."""
+    from .runtime.interrupts import handle_signals, work_done
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    with handle_signals():  # SIGTERM ends a command as Ctrl-C does
-        try:
-            args = build_parser().parse_args(argv)  # (imports torch and MuJoCo: seconds)
-        except SystemExit as done:  # --help, --version, or a bad argument (said in one line)
-            return int(done.code or 0)
-        except BaseException as err:  # Ctrl-C while importing, or an error of its own
-            # (a C extension's import turns a KeyboardInterrupt into an ImportError)
-            if not isinstance(err, KeyboardInterrupt) and not stop_requested():
-                raise
-            print("\nbimode-edu: interrupted while starting; nothing was done", file=sys.stderr)
-            return 130
-        _bars_without_semaphores()
-        try:
-            return args.func(args)
-        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: one line, no traceback
-            print(f"\n{_interrupted(args, argv)}", file=sys.stderr)
-            return 130
-        except Exception as err:
-            if stop_requested():  # what the stop broke on its way (an import, a write)
-                print(f"\n{_interrupted(args, argv)}", file=sys.stderr)
-                return 130
-            if not isinstance(err, (ValueError, OSError)):
-                raise  # a bug: its traceback
-            # bad input, a refused file or folder, a full disk: one line, of its own
-            _end_bars()
-            print(f"bimode-edu {args.command}: error: {_message(err)}", file=sys.stderr)
-            return 2
+    with handle_signals(process):  # SIGTERM ends a command as Ctrl-C does
+        name, code = _command(argv)
+        work_done(name, code)  # a stop from here on interrupts nothing, and says so
+        return code
+
+
+def _command(argv: list[str]) -> tuple[str, int]:
+    """(what to call the command in a last line, its exit code); under :func:`handle_signals`."""
+    from .runtime.interrupts import stop_requested
+
+    try:
+        args = build_parser().parse_args(argv)  # (imports torch and MuJoCo: seconds)
+    except SystemExit as done:  # --help, --version, or a bad argument (said in one line)
+        return "bimode-edu", int(done.code or 0)
+    except BaseException as err:  # Ctrl-C while importing, or an error of its own
+        # (a C extension's import turns a KeyboardInterrupt into an ImportError)
+        if not isinstance(err, KeyboardInterrupt) and not stop_requested():
+            raise
+        print("\nbimode-edu: interrupted while starting; nothing was done", file=sys.stderr)
+        return "bimode-edu", 130
+    name = f"bimode-edu {args.command}"
+    _bars_without_semaphores()
+    try:
+        return name, args.func(args)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: one line, no traceback
+        # (a bar closed later would draw itself again below the line; a closed one ends its line)
+        lead = "" if _end_bars() else "\n"
+        print(f"{lead}{_interrupted(args, argv)}", file=sys.stderr)
+        return name, 130
+    except Exception as err:
+        if stop_requested():  # what the stop broke on its way (an import, a write)
+            lead = "" if _end_bars() else "\n"
+            print(f"{lead}{_interrupted(args, argv)}", file=sys.stderr)
+            return name, 130
+        if not isinstance(err, (ValueError, OSError)):
+            raise  # a bug: its traceback
+        # bad input, a refused file or folder, a full disk: one line, of its own
+        _end_bars()
+        print(f"{name}: error: {_message(err)}", file=sys.stderr)
+        return name, 2
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run())

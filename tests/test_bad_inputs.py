@@ -410,3 +410,21 @@ def test_publishing_writes_the_same_bytes_for_the_same_tensors(quick_run, tmp_pa
         read_published(tmp_path / "p0" / "bimode-quick-test")["latent_commands"],
         load_checkpoint(path)["latent_commands"],
     )
+
+
+def test_a_nan_command_in_a_checkpoint_without_command_counts_is_refused(quick_run, tmp_path):
+    """Without ``command_counts`` nothing says a level had no training demonstrations, so every
+    command must be a number (a hand-made checkpoint once passed with one NaN)."""
+    _, path = quick_run
+    state = torch.load(path, weights_only=True)
+    del state["command_counts"]
+    state["latent_commands"][0, 2] = float("nan")
+    bad = tmp_path / "checkpoint.pt"
+    torch.save(state, bad)
+    with pytest.raises(ValueError) as err:
+        TrainedPolicy(bad)
+    assert str(err.value) == (
+        f"{bad}: latent_commands[0][2] = nan, the command of level 1, is not a number, and no "
+        "command_counts say that no training demonstration had that level; expected a finite "
+        "command per axis and level"
+    )

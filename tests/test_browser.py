@@ -74,7 +74,11 @@ def browser():
     except ImportError:
         _missing("Python playwright is not installed (pip install '.[test]')")
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=path, args=CHROMIUM_ARGS)
+        # Scrollbars drawn as a reader's browser draws them (Playwright's headless default hides
+        # them), so that a check can see whether content that scrolls shows a scrollbar.
+        b = p.chromium.launch(
+            executable_path=path, args=CHROMIUM_ARGS, ignore_default_args=["--hide-scrollbars"]
+        )
         yield b
         b.close()
 
@@ -471,17 +475,176 @@ def test_the_static_sliders_show_each_points_stored_rollout(page, book_url, wher
     assert not page.external, f"fetched from the network: {sorted(set(page.external))}"
 
 
-@pytest.mark.parametrize("where", ["results.html", "notebooks/06_directives.html"])
+def test_the_results_page_sizes_its_explorer_frame_as_the_notebooks_do():
+    """The Results page's explorer frame (no browser needed) carries the notebooks' handler that
+    sizes the frame to its content."""
+    from bimode_edu.ui.explorer import FIT_FRAME_ONLOAD
+
+    assert f'onload="{FIT_FRAME_ONLOAD}"' in (ROOT / "book" / "results.md").read_text()
+
+
+#: Each table, code block and frame of the article: what it shows and whether it hides any of it.
+#: A table scrolls in its container (the theme's .pst-scrollable-table-container), a frame's
+#: content in the frame's document. Closed folds (the exercises' solutions) are opened first.
+_FIT_JS = r"""() => {
+  document.querySelectorAll('article details').forEach((d) => { d.open = true; });
+  const art = document.querySelector('article.bd-article');
+  const vw = document.documentElement.clientWidth;
+  const column = art.getBoundingClientRect().right - parseFloat(getComputedStyle(art).paddingRight);
+  const px = (v) => parseFloat(v) || 0;
+  const scroller = (e) => {
+    for (let x = e; x && x !== art; x = x.parentElement) {
+      const o = getComputedStyle(x).overflowX;
+      if (o === 'auto' || o === 'scroll') return x;
+    }
+    return e;
+  };
+  const shown = [...art.querySelectorAll('table, pre, iframe')].filter((e) => e.checkVisibility());
+  return shown.map((e, i) => {
+    e.dataset.fitIndex = i;
+    const box = e.tagName === 'TABLE' ? scroller(e) : e, cs = getComputedStyle(box);
+    const r = box.getBoundingClientRect();
+    const text = (e.innerText || e.title || '').trim().replace(/\s+/g, ' ');
+    const item = {
+      i, tag: e.tagName, right: r.right, vw, column, label: `${e.tagName} "${text.slice(0, 60)}"`,
+      sw: box.scrollWidth, cw: box.clientWidth, sh: box.scrollHeight, ch: box.clientHeight,
+      ox: cs.overflowX, oy: cs.overflowY,
+      // the scrollbars' own thickness: what is left of the box once the borders are taken away
+      barH: box.offsetHeight - box.clientHeight - px(cs.borderTopWidth) - px(cs.borderBottomWidth),
+      barW: box.offsetWidth - box.clientWidth - px(cs.borderLeftWidth) - px(cs.borderRightWidth),
+    };
+    if (e.tagName === 'IFRAME') {
+      const d = e.contentDocument && e.contentDocument.documentElement;
+      item.doc = d ? [d.scrollWidth, d.scrollHeight] : null;
+    }
+    if (e.tagName === 'TABLE' && box.scrollWidth > box.clientWidth + 1) {
+      // scrolled to its right end, the row labels (each row's first cell) are still in the box
+      const was = box.scrollLeft;
+      box.scrollLeft = box.scrollWidth;
+      const left = box.getBoundingClientRect().left + px(cs.borderLeftWidth);
+      item.labelsLost = [...e.rows].map((row) => row.cells[0]).filter((c) => {
+        const b = c.getBoundingClientRect();
+        return b.left < left - 1 || b.right > left + box.clientWidth + 1;
+      }).map((c) => c.innerText.trim().slice(0, 30));
+      box.scrollLeft = was;
+    }
+    return item;
+  });
+}"""
+#: Whether what is at the right end of an element's box (inside the screen) is the element itself:
+#: None, or what covers it.
+_COVERED_JS = """e => {
+  const s = e.closest('.pst-scrollable-table-container') || e, r = s.getBoundingClientRect();
+  const y = Math.min(Math.max(r.top + r.height / 2, 80), innerHeight - 20);
+  const top = document.elementFromPoint(
+    Math.min(r.right, document.documentElement.clientWidth) - 20, y);
+  if (s === top || s.contains(top)) return null;
+  return top ? top.tagName + '.' + top.className : 'nothing';
+}"""
+
+
+def _hidden_content(item: dict) -> str | None:
+    """Why a table, code block or frame (an item of ``_FIT_JS``) hides some of its content with no
+    visible way to reach it; None when it does not."""
+    if item["tag"] == "IFRAME":
+        if item["doc"] is None:
+            return "its document cannot be read"
+        width, height = item["doc"]
+        if width > item["cw"] + 1 or height > item["ch"] + 1:
+            return f"content {width} x {height} px in a {item['cw']} x {item['ch']} px frame"
+        return None
+    scrolls = ("auto", "scroll")
+    if item["sw"] > item["cw"] + 1 and not (item["ox"] in scrolls and item["barH"] > 0):
+        return f"{item['sw']} px of content in {item['cw']} px, no horizontal scrollbar"
+    if item["sh"] > item["ch"] + 1 and not (item["oy"] in scrolls and item["barW"] > 0):
+        return f"{item['sh']} px of content in {item['ch']} px, no vertical scrollbar"
+    if item.get("labelsLost"):
+        return f"scrolled to the right, its row labels leave the view: {item['labelsLost']}"
+    if item["right"] > item["vw"] + 1:
+        return f"past the page's right edge ({item['right']:.0f} > {item['vw']} px)"
+    return None
+
+
+WHERE_FITS = ["results.html", "intro.html", "notebooks/06_directives.html"]
+
+
+@pytest.mark.parametrize("where", WHERE_FITS)
 def test_wide_tables_and_printed_lines_stay_within_the_page(page, book_url, where):
+    """At 1280 x 800 px no table, code block or frame hides content without a visible way to reach
+    it: each fits, or scrolls with a scrollbar that takes room (a table keeping its row labels in
+    view); a frame is as tall as its content; whatever reaches past the text column into the
+    margin (the theme's full width) is not covered there; no printed line shows raw HTML and no
+    widget is left as a blank."""
+    page.set_viewport_size({"width": 1280, "height": 800})
     page.goto(f"{book_url}/{where}")
     page.wait_for_load_state("load")
+    if page.locator(".math").count():  # typeset math changes the tables' widths
+        page.wait_for_selector("mjx-container", state="attached", timeout=180_000)
     overflow = page.evaluate(
         """() => [document.documentElement.scrollWidth, document.documentElement.clientWidth]"""
     )
     assert overflow[0] <= overflow[1] + 1, f"{where}: the page scrolls sideways ({overflow})"
-    wide = page.evaluate(
-        """() => [...document.querySelectorAll('article table, article pre')]
-            .filter(e => e.getBoundingClientRect().right > document.documentElement.clientWidth + 1)
-            .map(e => e.tagName + ': ' + e.innerText.slice(0, 60))"""
-    )
-    assert not wide, f"{where}: past the right edge: {wide}"
+    # A frame takes its content's height once its document has loaded: give it a moment.
+    deadline = time.monotonic() + 60
+    while True:
+        items = page.evaluate(_FIT_JS)
+        hidden = [(it["label"], why) for it in items if (why := _hidden_content(it))]
+        frames = [it for it in items if it["tag"] == "IFRAME" and _hidden_content(it)]
+        if not frames or time.monotonic() > deadline:
+            break
+        time.sleep(0.5)
+    assert items, f"{where}: no table, code block or frame found"
+    assert not hidden, f"{where}: content hidden at 1280 px: {hidden}"
+    # What reaches into the margin (the theme's full-width content) is not covered there: the
+    # theme folds the in-page contents away while it is on the screen.
+    for it in items:
+        if it["right"] <= it["column"] + 1:
+            continue
+        element = page.locator(f'[data-fit-index="{it["i"]}"]')
+        element.evaluate("e => e.scrollIntoView({block: 'center'})")
+        time.sleep(0.8)  # the theme's fold takes 0.4 s
+        on_top = element.evaluate(_COVERED_JS)
+        assert on_top is None, f"{where}: {it['label']} is covered in the margin by {on_top}"
+    printed = page.locator("article .cell_output").all_inner_texts()
+    raw = [t[:80] for t in printed if re.search(r"</?b>", t)]
+    assert not raw, f"{where}: printed output shows raw HTML tags: {raw}"
+    blank = page.locator(
+        'article .cell_output script[type="application/vnd.jupyter.widget-view+json"]'
+    ).count()
+    assert blank == 0, f"{where}: {blank} widget output(s) left blank in the static page"
+
+    # What a reader sees there, one screen each.
+    stem = Path(where).stem
+    if stem == "results":
+        _fit_shot(page, _item(items, "TABLE", "Decoder cond."), "fit_results_table_ii")
+        leverage = _item(items, "TABLE", "departure, speed 0")
+        _fit_shot(page, leverage, "fit_results_leverage_scrolled", scroll_to_end=True)
+        _fit_shot(page, _item(items, "IFRAME", "directive explorer"), "fit_results_explorer")
+    elif stem == "intro":
+        _fit_shot(page, _item(items, "PRE", "pip install torch"), "fit_intro_code")
+    else:
+        _fit_shot(page, _item(items, "IFRAME", "directive explorer"), "fit_06_explorer")
+        status = page.locator("article .cell_output", has_text="this machine's rollout (live)")
+        assert status.count() >= 1, "notebook 06: the status line is not on the page"
+        status.first.evaluate("e => e.scrollIntoView({block: 'center'})")
+        _shot(page, "fit_06_status_line", full_page=False)
+
+
+def _item(items: list[dict], tag: str, text: str) -> int:
+    """The ``_FIT_JS`` index of the first item of this tag whose label holds ``text``."""
+    return next(it["i"] for it in items if it["tag"] == tag and text in it["label"])
+
+
+def _fit_shot(page, index: int, name: str, scroll_to_end: bool = False) -> None:
+    """A screenshot of the screen with item ``index`` of ``_FIT_JS`` at its top (below the sticky
+    header); ``scroll_to_end``: its scroll box scrolled to the right end first."""
+    element = page.locator(f'[data-fit-index="{index}"]')
+    element.evaluate("e => e.scrollIntoView({block: 'start'})")
+    page.evaluate("() => window.scrollBy(0, -70)")
+    if scroll_to_end:
+        element.evaluate(
+            "e => { const s = e.closest('.pst-scrollable-table-container') || e;"
+            " s.scrollLeft = s.scrollWidth; }"
+        )
+    time.sleep(0.8)  # the theme folds the in-page contents away in 0.4 s
+    _shot(page, name, full_page=False)

@@ -394,3 +394,84 @@ def _alive(pid: int) -> bool:
     except OSError:
         return False
     return "zombie" not in status and "(dead)" not in status
+
+
+_HOLD_LOCK = """
+import sys, time
+from pathlib import Path
+from bimode_edu.runtime.files import file_lock
+
+lock, log, go = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3])
+def note(word):
+    with open(log, "a") as f:
+        f.write(f"{word} {time.monotonic():.3f}\\n")
+with file_lock(lock, waiting=lambda: note("waiting")):
+    note("locked")
+    deadline = time.monotonic() + 120
+    while not go.exists() and time.monotonic() < deadline:  # hold until told to let go
+        time.sleep(0.05)
+    note("released")
+"""
+
+
+def test_the_cache_lock_makes_a_second_process_wait_for_the_first(tmp_path):
+    """Two processes take the same lock (runtime.files.file_lock, the cache's lock): the second is
+    told it waits, and holds the lock only after the first let it go, never both at once."""
+    lock, first, second = tmp_path / "locks" / "x.lock", tmp_path / "first", tmp_path / "second"
+    run = [sys.executable, "-c", _HOLD_LOCK, str(lock)]
+    go = tmp_path / "go"
+
+    def until(log: Path, word: str, proc: subprocess.Popen) -> None:
+        deadline = time.monotonic() + 120
+        while not (log.exists() and word in log.read_text()):
+            assert proc.poll() is None and time.monotonic() < deadline, f"never {word}"
+            time.sleep(0.05)
+
+    a = subprocess.Popen([*run, str(first), str(go)])
+    until(first, "locked", a)
+    b = subprocess.Popen([*run, str(second), str(go)])
+    until(second, "waiting", b)  # the first still holds it: the second says so and waits
+    time.sleep(0.5)
+    assert "locked" not in second.read_text()
+    go.touch()
+    assert a.wait(timeout=120) == 0 and b.wait(timeout=120) == 0
+
+    def at(log: Path) -> dict[str, float]:
+        return {w: float(t) for w, t in (line.split() for line in log.read_text().splitlines())}
+
+    one, two = at(first), at(second)
+    assert "waiting" not in one and "waiting" in two, (one, two)
+    assert two["locked"] >= one["released"], (one, two)
+
+
+def test_resume_onto_an_unreadable_checkpoint_is_refused_before_the_dataset(
+    quick_run, tmp_path, capsys, no_work
+):
+    """``train --resume`` reads the checkpoint it is to go on from before any work (an empty
+    cache would first collect the demonstrations, half a minute): here one cut short."""
+    _, path = quick_run
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "checkpoint.pt").write_bytes(path.read_bytes()[:20000])
+    argv = ["train", "--preset", "quick", "--out", str(out), "--resume"]
+    assert main(argv) == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith(
+        f"bimode-edu train: error: {out / 'checkpoint.pt'}: cannot be read as a checkpoint ("
+    ), line
+
+
+def test_resume_with_another_seed_is_refused_before_the_dataset(
+    quick_run, tmp_path, capsys, no_work
+):
+    _, path = quick_run
+    out = tmp_path / "run"
+    out.mkdir()
+    shutil.copy(path, out / "checkpoint.pt")
+    argv = ["train", "--preset", "quick", "--steps", "40", "--seed", "3", "--out", str(out)]
+    assert main([*argv, "--resume"]) == 2
+    line = capsys.readouterr().err.strip()
+    assert line == (
+        f"bimode-edu train: error: {out / 'checkpoint.pt'}: cannot resume, it was trained with "
+        "seed 0, not 3"
+    )

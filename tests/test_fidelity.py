@@ -218,3 +218,50 @@ def test_a_response_that_does_not_rise_keeps_the_linear_latent(demos):
     out = directive_map(Shaped(demos, lambda z: 0.2 + 0 * z, lambda z: z), demos, [0, 1, 2])
     assert out["temporal"] == out["grid"] and "do not rise" in out["note"]["temporal"]
     assert "physical" not in out["note"]
+
+
+# The quick preset's seed-2 Baseline (issue 43): its pace's level displacements run from backward
+# to forward (-0.0276, -0.0266, 0.0011 rad), so 1 / displacement is no line, and the map it wrote
+# went down (0.5, 1.0, 0.89, ...); its loader then refused the checkpoint it had just written.
+_BACKWARD_TO_FORWARD = [-0.0276, -0.0275, -0.0274, -0.0273, -0.0271, -0.0270, -0.0269, -0.0267]
+_BACKWARD_TO_FORWARD += [-0.0266, -0.0275, -0.0282, -0.0284, -0.0275, -0.0228, 0.0046, 0.0066]
+_BACKWARD_TO_FORWARD += [0.0011]
+
+
+def test_a_pace_that_is_not_forward_at_every_level_keeps_the_linear_latent_and_says_why():
+    from bimode_edu.learning.fidelity import MAP_GRID, map_from_response
+
+    warp, note = map_from_response("temporal", np.array(_BACKWARD_TO_FORWARD), [0.0, 0.5, 1.0])
+    assert np.array_equal(warp, MAP_GRID)
+    assert note.startswith("level displacements [-0.0276, -0.0266, 0.0011] are not all forward")
+
+
+def test_a_response_with_flat_stretches_still_gives_a_map_that_never_decreases():
+    """``np.interp`` needs rising points: a response that dips and recovers (flat once made
+    monotone) must still map every directive to a path position that never goes down."""
+    from bimode_edu.learning.fidelity import map_from_response
+
+    response = np.concatenate([np.linspace(0.1, 0.3, 9), [0.25, 0.2, 0.3, 0.3, 0.3, 0.5, 0.6, 0.9]])
+    for axis in ("temporal", "physical"):
+        warp, note = map_from_response(axis, response, [0.0, 0.5, 1.0])
+        assert note is None and (np.diff(warp) >= 0).all(), (axis, warp)
+        assert warp[[0, 8, 16]].tolist() == [0.0, 0.5, 1.0]
+
+
+def test_every_published_policys_map_is_what_its_stored_responses_give():
+    """The map's rule as it stands reproduces, bit for bit, each published policy's map from the
+    responses stored beside it: a retraining would write the same map."""
+    import json
+    from pathlib import Path
+
+    from bimode_edu.learning.fidelity import map_from_response
+
+    folders = sorted((Path(__file__).parents[1] / "book/results/cpu/policies").glob("*-cpu-*"))
+    assert len(folders) == 12
+    for folder in folders:
+        state = json.loads((folder / "config.json").read_text())["checkpoint"]
+        dmap = state["directive_map"]
+        for axis in ("temporal", "physical"):
+            response, grid = np.array(dmap[f"{axis}_response"]), np.array(dmap["grid"])
+            warp, _ = map_from_response(axis, response, state.get("levels", [0, 0.5, 1]), grid)
+            assert np.array_equal(warp, np.array(dmap[axis])), (folder.name, axis)

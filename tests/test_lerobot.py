@@ -10,6 +10,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import torch
@@ -231,3 +232,86 @@ def test_the_command_exports_and_says_what_it_wrote(small, tmp_path, capsys):
     line = capsys.readouterr().out
     assert "9 episodes" in line and "at 1000 Hz" in line and str(out) in line
     assert json.loads((out / "meta" / "info.json").read_text())["fps"] == 1000
+
+
+# ------------------------------------------------- a folder naming files outside itself (#43)
+OUTSIDE = (
+    "leads outside the dataset folder; expected a relative path inside it (a dataset names no "
+    "file outside itself)"
+)
+TEMPLATE = "chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+
+
+def _outside_copy(tmp_path: Path) -> tuple[Path, Path]:
+    """The fixture copied to tmp_path/copy, its data file moved to tmp_path/outside/ (where a
+    data_path leading out of the folder finds it); (root, outside)."""
+    root = _copy(tmp_path)
+    outside = tmp_path / "outside" / DATA.removeprefix("data/")
+    outside.parent.mkdir(parents=True)
+    shutil.move(root / DATA, outside)
+    return root, tmp_path / "outside"
+
+
+def test_train_refuses_a_data_path_leading_out_of_the_folder_before_any_work(tmp_path, capsys):
+    root, _ = _outside_copy(tmp_path)
+    template = f"../outside/{TEMPLATE}"
+    path = _edit_info(root, lambda i: i.update(data_path=template))
+    out = tmp_path / "run"
+    argv = ["train", "--dataset", str(root), "--preset", "quick", "--steps", "1"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"bimode-edu train: error: {path}: data_path = {template!r} {OUTSIDE}"
+    )
+    assert not (out / "checkpoint.pt").exists()
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("data_path", "{outside}/" + TEMPLATE),  # absolute
+        ("data_path", "data/../../outside/" + TEMPLATE),  # climbs out after going in
+        ("video_path", "../videos/{{video_key}}/chunk-{{chunk_index:03d}}/file-000.mp4"),
+    ],
+)
+def test_a_path_template_leading_out_of_the_folder_is_refused_naming_it(tmp_path, key, value):
+    root, outside = _outside_copy(tmp_path)
+    if key == "video_path":  # the data file where it belongs: only the video path leads out
+        shutil.move(outside / DATA.removeprefix("data/"), root / DATA)
+        value = value.format()
+    else:
+        value = value.replace("{outside}", str(outside))
+    path = _edit_info(root, lambda i: i.update({key: value}))
+    with pytest.raises(DatasetError) as err:
+        load_dataset(root)
+    assert str(err.value) == f"{path}: {key} = {value!r} {OUTSIDE}"
+
+
+def test_a_data_path_that_leads_out_only_for_the_listed_chunk_is_refused(tmp_path):
+    """``{chunk_index:c}`` is chr(chunk_index): "\\x00..." for chunk 0 (inside), "/..." for the
+    chunk 47 meta/episodes lists (absolute): every path built from the metadata is checked."""
+    root, outside = _outside_copy(tmp_path)
+    template = "{chunk_index:c}" + str(outside / TEMPLATE)[1:].replace(
+        "chunk-{chunk_index:03d}", "chunk-000"
+    )
+    path = _edit_info(root, lambda i: i.update(data_path=template))
+    episodes = pq.read_table(root / EPISODES)
+    chunks = episodes.column("data/chunk_index")
+    at = episodes.column_names.index("data/chunk_index")
+    episodes = episodes.set_column(at, "data/chunk_index", pa.array([47] * len(chunks), pa.int64()))
+    pq.write_table(episodes, root / EPISODES)
+    name = template.format(chunk_index=47, file_index=0)
+    assert name == str(outside / DATA.removeprefix("data/"))  # where the old reader read it
+    with pytest.raises(DatasetError) as err:
+        load_dataset(root)
+    assert str(err.value) == (
+        f"{path}: data_path = {template!r} gives {name!r} for chunk 47, file 0 of meta/episodes, "
+        + OUTSIDE.removeprefix("leads ")
+    )
+
+
+def test_a_data_file_that_is_a_symlink_out_of_the_folder_is_read(tmp_path):
+    """The Hugging Face Hub's cache holds a dataset as symlinks into its blobs: the metadata's
+    paths are checked as written, a symlink of the file system is followed."""
+    root, outside = _outside_copy(tmp_path)
+    (root / DATA).symlink_to(outside / DATA.removeprefix("data/"))
+    assert load_dataset(root).labels.tolist() == load_dataset(FIXTURE).labels.tolist()

@@ -143,6 +143,12 @@ def test_every_committed_policy_loads_matches_its_hash_and_its_teacher_forced_ch
             assert again[level][key] == pytest.approx(stored[level][key], abs=1e-3), (name, key)
 
 
+def _grid_record() -> dict:
+    """A published evaluation as the committed run holds it (the writer checks its shape)."""
+    root = Path(__file__).resolve().parents[1] / "book" / "results" / "cpu" / "policies"
+    return json.loads(sorted((root / "evaluations").glob("*-grid.json"))[0].read_text())
+
+
 def test_a_published_evaluation_stands_in_for_its_policy_only(published, tmp_path, monkeypatch):
     """An evaluation published beside a policy is found for that policy (trained or installed:
     the key is the policy's digest), these settings and this dataset only; it is read without a
@@ -158,16 +164,14 @@ def test_a_published_evaluation_stands_in_for_its_policy_only(published, tmp_pat
     assert policy_digest(installed) == policy_digest(path) == policy_digest(folder)
     dataset, settings = tmp_path / "datasets" / "0123456789abcdef", evaluation.EvaluationSettings()
     name = evaluation.evaluation_path(path, dataset, settings, "grid").name
-    publish({folder.name: path}, folder.parent, {name: {"measured": "here", "rows": []}})
+    record = {**_grid_record(), "measured": "here"}
+    publish({folder.name: path}, folder.parent, {name: record})
 
     def no_rollouts(*args, **kwargs):
         raise AssertionError("rolled out although a published evaluation matches")
 
     monkeypatch.setattr(evaluation, "evaluate_policy", no_rollouts)
-    assert evaluation.ensure_evaluation(installed, dataset, settings) == {
-        "measured": "here",
-        "rows": [],
-    }
+    assert evaluation.ensure_evaluation(installed, dataset, settings) == record
     assert not evaluation.evaluation_path(installed, dataset, settings, "grid").exists()
     with pytest.raises(AssertionError, match="rolled out"):  # measure it, as reproduce does
         evaluation.ensure_evaluation(installed, dataset, settings, published=False)
@@ -224,7 +228,7 @@ def test_publishing_names_an_evaluations_checkpoint_by_its_cache_folder_and_keep
     name stays (it once became empty: ``Path(name).parent.name``)."""
     out = tmp_path / "policies"
     path = str(tmp_path / "cache" / "policies" / "bimode-cpu-0123456789abcdef" / "checkpoint.pt")
-    publish({}, out, {"0123456789abcdef-grid.json": {"checkpoint": path, "rows": []}})
+    publish({}, out, {"0123456789abcdef-grid.json": {**_grid_record(), "checkpoint": path}})
     written = out / "evaluations" / "0123456789abcdef-grid.json"
     assert json.loads(written.read_text())["checkpoint"] == "bimode-cpu-0123456789abcdef"
     publish({}, out, {"0123456789abcdef-grid.json": json.loads(written.read_text())})

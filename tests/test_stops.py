@@ -193,13 +193,65 @@ def _mapped_semaphores() -> set[str]:
 
 
 def test_sigterm_stops_a_command_as_ctrl_c_does(tmp_path):
-    """``kill PID`` (SIGTERM to the command alone) during a wiping trial: one line, code 130."""
-    env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
-    out = tmp_path / "w"  # made once the arguments are checked, before the simulation
-    stop = stop_after("wipe", ["wipe", "--out", str(out)], out.exists, env, "SIGTERM", pause_s=1)
-    assert stop.returncode == 130, stop.stderr
+    """``kill PID`` (SIGTERM to the command alone) during a wiping trial: one line, code 130.
+
+    The signal goes as the trial's own progress bar first appears, with the whole simulation
+    still ahead (the slowest trial: 20,617 ticks, 1.4 s on a two-core AMD EPYC; a pause after
+    setting up would meet a finished trial on a machine twice as fast)."""
+    env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache"), "BIMODE_EDU_PROGRESS": "1"}
+    argv = ["wipe", "--speed", "0", "--force", "1", "--out", str(tmp_path / "w")]
+    stop = stop_after("wipe", argv, None, env, "SIGTERM", pause_s=0, ready_on_stderr="1 trial:")
+    assert stop.returncode == 130, stop
     assert stop.latency_s < BOUND_S and not stop.noisy, stop
     assert stop.last_line == "bimode-edu wipe: interrupted; nothing of it was kept"
+
+
+_LATE_STOP = """
+import atexit, os, signal, sys, time
+from bimode_edu import cli
+
+def wipe(args):
+    print("the work is done")
+    # runs first at exit, before the interpreter's teardown: a stop that comes then
+    atexit.register(lambda: (os.kill(os.getpid(), signal.SIGTERM), time.sleep(30)))
+    return 0
+
+cli._wipe = wipe
+sys.argv = ["bimode-edu", "wipe", "--out", sys.argv[1]]
+sys.exit(cli.run())
+"""
+
+
+def test_a_stop_after_the_work_has_ended_says_so_and_keeps_the_commands_exit_code(tmp_path):
+    """SIGTERM while the process exits, its work done: not a silent -15 but the command's own
+    code at once, with one line saying that what it wrote is complete."""
+    start = time.monotonic()
+    done = subprocess.run(
+        [sys.executable, "-c", _LATE_STOP, str(tmp_path / "w")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done
+    assert time.monotonic() - start < 25  # ended at the signal, not after the 30 s sleep
+    assert done.stdout == "the work is done\n"
+    assert done.stderr.strip() == (
+        "bimode-edu wipe: SIGTERM came after its work had ended; everything it wrote is complete"
+    )
+
+
+def test_a_finished_command_exits_with_its_own_code_through_the_console_entry(tmp_path):
+    """``run`` (the console script) ends the process itself after the exit handlers: the code is
+    the command's, 0 after work and 2 after a refusal, and nothing is printed twice."""
+    env = {**os.environ, "BIMODE_EDU_CACHE": str(tmp_path / "cache")}
+    ok = subprocess.run(
+        [*CLI, "exercises", "list"], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert ok.returncode == 0, ok.stderr
+    bad = subprocess.run(
+        [*CLI, "wipe", "--speed", "2"], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert bad.returncode == 2 and bad.stderr.count("--speed") == 1, bad.stderr
 
 
 def test_wait_for_says_why_it_gave_up():

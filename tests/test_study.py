@@ -95,3 +95,31 @@ def test_the_quick_study_writes_everything_and_rebuilds_from_what_it_published(
     assert json.dumps(first, sort_keys=True, default=str) == json.dumps(
         second, sort_keys=True, default=str
     )
+
+
+def test_a_study_of_too_many_seeds_is_refused_with_what_it_would_cost(capsys):
+    from bimode_edu.cli import main
+
+    assert main(["reproduce", "--study", "--study-seeds", "1000", "--out", "x"]) == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith(
+        "bimode-edu reproduce: error: --study-seeds 1000: expected 1 to 100 (1000 seeds per "
+        "cell would be 8006 trainings, about "
+    ), line
+    assert line.endswith(" days of training here)")
+
+
+def test_a_study_says_what_it_will_train_how_long_it_takes_and_how_to_resume(tmp_path):
+    from bimode_edu.experiment.study import cost_line, study_runs
+
+    runs = study_runs("cpu", 2)
+    checkpoints = {r.label: tmp_path / f"{r.label}-untrained" / "checkpoint.pt" for r in runs}
+    line = cost_line(runs, checkpoints, "cpu", jobs=2)
+    # 20 runs, 6000 steps at 0.15 s and 2-4 measurements of 40 s each, on two workers
+    assert line.startswith("the study trains 20 policies (6000 steps each) and measures them: ")
+    assert " h on 2 workers of this machine's " in line
+    assert line.endswith(
+        "Ctrl-C stops it, keeping every finished training and measurement; the same command "
+        "goes on from there"
+    )
+    assert cost_line([], checkpoints, "cpu", jobs=2) is None

@@ -91,3 +91,39 @@ def test_a_gpu_run_loads_on_the_cpu(quick_run, small, tmp_path):
     model, _, state = load_policy(path)
     assert state["device"] == "cuda" and next(model.parameters()).device.type == "cpu"
     assert torch.isfinite(state["latent_commands"]).all()
+
+
+def test_every_quick_training_writes_a_checkpoint_its_reader_accepts(small, tmp_path):
+    """The quick preset's seed-2 Baseline (the run ``reproduce --preset quick --seeds 3`` died on):
+    too small to order its pace, it keeps the linear latent for that axis and says so; what it
+    writes loads."""
+    import numpy as np
+
+    from bimode_edu.learning.model import PolicyConfig
+
+    config = PolicyConfig.named("baseline", "quick")
+    path = train(config, small, tmp_path / "run", seed=2, progress=False)
+    _, _, state = load_policy(path)
+    for axis in ("temporal", "physical"):
+        assert (np.diff(state["directive_map"][axis]) >= 0).all(), axis
+    assert "not all forward" in state["directive_map"]["note"]["temporal"]
+
+
+def test_a_checkpoint_its_reader_would_refuse_is_not_written(quick_run, tmp_path):
+    """One check for the writer and every reader: a finished state whose directive map goes down
+    is refused before it reaches the disk, and the file there stays as it was."""
+    from bimode_edu.learning.policy import _save
+
+    _, path = quick_run
+    state = load_checkpoint(path)
+    state["directive_map"] = {**state["directive_map"], "temporal": [0.0] * 16 + [-1.0]}
+    target = tmp_path / "checkpoint.pt"
+    target.write_bytes(b"the earlier checkpoint")
+    with pytest.raises(ValueError) as caught:
+        _save(target, state)
+    assert str(caught.value) == (
+        f"{target}: directive_map.temporal goes down, from 0 to -1 at directive 1; expected a "
+        "map that never decreases (so it was not written, and the file there is as it was: "
+        "this is no usable policy)"
+    )
+    assert target.read_bytes() == b"the earlier checkpoint"

@@ -463,13 +463,62 @@ def _template(info: dict, key: str, path: Path) -> str:
             "{chunk_index} and {file_index}"
         )
     try:
-        template.format(chunk_index=0, file_index=0)
+        first = template.format(chunk_index=0, file_index=0)
     except (ValueError, KeyError, IndexError, AttributeError, TypeError) as err:
         raise LeRobotFormatError(
             f"{path}: {key} = {template!r} is not a path template "
             f"({type(err).__name__}: {err}); expected fields {{chunk_index}}, {{file_index}}"
         ) from err
+    if _outside(template) or _outside(first):
+        raise LeRobotFormatError(_outside_message(path, key, template))
     return template
+
+
+def _outside(relative: str) -> bool:
+    """Whether ``relative``, a path that a dataset's metadata names, leads outside the dataset
+    folder: absolute (or on another drive), or climbing above the folder with ``..``.
+
+    The check is on the path as written (normalised), not on where the folder's symlinks lead:
+    a dataset in the Hugging Face Hub's cache is a folder of symlinks into the cache's blobs, and
+    a symlink is the file system's (the user's), whereas the metadata is whoever made the
+    dataset's."""
+    norm = os.path.normpath(relative)
+    return (
+        os.path.isabs(norm)
+        or bool(os.path.splitdrive(norm)[0])
+        or norm == os.pardir
+        or norm.startswith(os.pardir + os.sep)
+        or (os.altsep is not None and norm.startswith(os.pardir + os.altsep))
+    )
+
+
+def _outside_message(path: Path, key: str, template: str, gives: str = "") -> str:
+    """The line refusing a path template of info.json (``path``) that leads outside the
+    folder; ``gives``: what it formats to, and for which files, where the text alone does not."""
+    return (
+        f"{path}: {key} = {template!r} {gives or 'leads'} outside the dataset folder; expected a "
+        "relative path inside it (a dataset names no file outside itself)"
+    )
+
+
+def _video_template(info: dict, path: Path) -> None:
+    """``video_path``, where info.json gives one (this reader reads no videos, but a folder
+    naming a file outside itself is refused all the same): its text, and its path for each
+    video feature, must stay inside the folder."""
+    template = info.get("video_path")
+    if not isinstance(template, str):
+        return
+    keys = [
+        k for k, f in info["features"].items() if isinstance(f, dict) and f.get("dtype") == "video"
+    ]
+    named = [template]
+    for k in keys:
+        try:
+            named.append(template.format(video_key=k, chunk_index=0, file_index=0))
+        except (ValueError, KeyError, IndexError, AttributeError, TypeError):
+            break  # not a template LeRobot wrote; only its text is checked
+    if any(_outside(n) for n in named):
+        raise LeRobotFormatError(_outside_message(path, "video_path", template))
 
 
 def _read_info(root: Path) -> dict:
@@ -524,6 +573,7 @@ def _read_info(root: Path) -> dict:
             "second"
         )
     _template(info, "data_path", path)
+    _video_template(info, path)
     _count(info, "total_episodes", path)
     _count(info, "total_frames", path)
     return info
@@ -651,8 +701,9 @@ def read_lerobot(root: str | os.PathLike) -> tuple[dict, list[EpisodeData]]:
     its stroke times detected from Joint1 (the operator's plan is not part of the format).
 
     Everything is checked before anything is returned: info.json's keys and types, the path
-    template, each episode listed once and non-empty, its frames complete and in order, the
-    ``timestamp`` column against ``fps``, the directives in [0, 1], every number finite. A folder
+    templates (every file they name lies inside ``root``), each episode listed once and
+    non-empty, its frames complete and in order, the ``timestamp`` column against ``fps``, the
+    directives in [0, 1], every number finite. A folder
     that fails any check is refused with one :class:`LeRobotFormatError` (a ``ValueError``)
     naming the file, the key or episode, the value and what was expected."""
     root = Path(root)
@@ -678,7 +729,17 @@ def _read_lerobot(root: Path) -> tuple[dict, list[EpisodeData]]:
     for e in episodes:
         where = (int(e["data/chunk_index"]), int(e["data/file_index"]))
         if where not in tables:
-            path = root / info["data_path"].format(chunk_index=where[0], file_index=where[1])
+            name = info["data_path"].format(chunk_index=where[0], file_index=where[1])
+            if _outside(name):  # a format spec can make a path of an index ({chunk_index:c})
+                raise LeRobotFormatError(
+                    _outside_message(
+                        root / "meta" / "info.json",
+                        "data_path",
+                        info["data_path"],
+                        f"gives {name!r} for chunk {where[0]}, file {where[1]} of meta/episodes,",
+                    )
+                )
+            path = root / name
             if not path.is_file():
                 raise LeRobotFormatError(f"{path}: data file listed in meta/episodes is missing")
             tables[where] = (_parquet(path), path)

@@ -74,27 +74,28 @@ CELLS: dict[str, Cells] = {
     ),
     "2.1": Cells(
         prompt="Write a stroke counter for a Joint1 trace (rad): a stroke is one end to the "
-        "other and back. Count midline crossings with hysteresis, so that tremor cannot fake "
-        "one (the library's `detect_strokes` is the reference).",
+        "other and back, from whichever end the trace starts at. The swing's ends are the "
+        "trace's 1st and 99th percentiles (a glitch cannot move them). Count midline crossings "
+        "with hysteresis, so that tremor cannot fake one (the library's `detect_strokes` is the "
+        "reference).",
         stub='''def count_strokes(time, joint1):
     """The number of complete strokes in the trace joint1 (T,) rad at times time (T,) s."""
     raise NotImplementedError  # your code here''',
         solution='''def count_strokes(time, joint1):
     """The number of complete strokes in the trace joint1 (T,) rad at times time (T,) s."""
-    lo, hi = np.min(joint1), np.max(joint1)
+    lo, hi = np.percentile(joint1, [1, 99])  # the ends: a glitch cannot move them
     if (hi - lo) / 2 < 0.05:  # a swing this small is no stroke
         return 0
     mid, h = (hi + lo) / 2, 0.25 * (hi - lo) / 2
-    side, passes = -1, []  # the trace starts below the midline
-    for x in joint1:
-        if side < 0 and x > mid + h:
-            side = 1
-            passes.append("out")
-        elif side > 0 and x < mid - h:
-            side = -1
-            passes.append("back")
-    # a stroke: out and back, then the next departure (or the end of the trace) closes it
-    return sum(1 for i in range(1, len(passes)) if passes[i] == "back")''',
+    x = joint1 if joint1[0] <= mid else 2 * mid - joint1  # mirrored if it starts at the upper end
+    side, returns = -1, 0  # now it starts at the lower end
+    for v in x:
+        if side < 0 and v > mid + h:
+            side = 1  # out
+        elif side > 0 and v < mid - h:
+            side = -1  # and back: one more stroke
+            returns += 1
+    return returns''',
         check='check("2.1", count_strokes)',
     ),
     "2.2": Cells(
@@ -182,7 +183,8 @@ CELLS: dict[str, Cells] = {
     "5.1": Cells(
         prompt="Implement the latent commands: for each constrained dimension $s$ and each level "
         "(0, 0.5, 1), the median of the posterior means $z_{c,s}$ over the training samples "
-        "whose label $y_s$ is that level (NaN where none is).",
+        "whose label $y_s$ is that level (NaN where none is). For an even count, the median "
+        "is the lower of the two middle values, as `torch.median` takes it.",
         stub='''def latent_commands(z, labels):
     """(2, 3) commands from posterior means z (N, 2) and labels (N, 2)."""
     raise NotImplementedError  # your code here''',
@@ -192,9 +194,9 @@ CELLS: dict[str, Cells] = {
     out = np.full((z.shape[1], 3), np.nan)
     for s in range(z.shape[1]):
         for j, level in enumerate((0.0, 0.5, 1.0)):
-            chosen = np.abs(labels[:, s] - level) < 1e-6
-            if chosen.any():
-                out[s, j] = np.median(z[chosen, s])
+            chosen = np.sort(z[np.abs(labels[:, s] - level) < 1e-6, s])
+            if len(chosen):  # the lower of the two middle values for an even count
+                out[s, j] = chosen[(len(chosen) - 1) // 2]
     return out''',
         check='check("5.1", latent_commands)',
     ),

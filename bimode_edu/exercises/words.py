@@ -42,3 +42,18 @@ def names(answer: object) -> set[str]:
     return {
         str(p).strip().lower().replace("_", "-").replace(" ", "-") for p in parts if str(p).strip()
     }
+
+
+def yes_or_no(answer: object) -> bool | None:
+    """True for yes, False for no (a bool, or a word: yes, y, true / no, n, false); None when
+    the answer is neither."""
+    if isinstance(answer, bool):
+        return answer
+    if not isinstance(answer, str):
+        return None
+    text = answer.strip().lower().rstrip(".!")
+    if text in ("yes", "y", "true"):
+        return True
+    if text in ("no", "n", "false"):
+        return False
+    return None

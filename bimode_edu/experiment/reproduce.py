@@ -49,6 +49,7 @@ from ..learning.model import PRESETS, PolicyConfig
 from ..learning.policy import (
     CHECKPOINT,
     TrainedPolicy,
+    check_published,
     find_published_evaluation,
     finished,
     install_published,
@@ -333,6 +334,7 @@ def reproduce(
     with them are read: the committed run's table in seconds). Two runs of one preset at once take
     turns (a lock in the cache); the second reuses the first's work."""
     plan = Experiment(preset, seeds, device, jobs, retrain, published_evaluations)
+    check_published(preset)  # a damaged published file is named before any work
     with cache.lock("reproduce", preset):
         return _run(plan, Path(out), progress, command)
 

@@ -67,38 +67,54 @@ def wait_for(condition: Callable[[], bool], proc: subprocess.Popen, limit_s: flo
 def stop_after(
     name: str,
     argv: list[str],
-    ready: Callable[[], bool],
+    ready: Callable[[], bool] | None,
     env: dict[str, str],
     sig: str = "SIGINT",
     pause_s: float = 2.0,
     ready_limit_s: float = 600.0,
     exit_limit_s: float = 300.0,
+    ready_on_stderr: str | None = None,
 ) -> Stop:
-    """Run ``bimode-edu ARGV``; once ``ready()`` and ``pause_s`` more, send ``sig`` (SIGINT to the
-    process group, as Ctrl-C; SIGTERM to the command, as ``kill``) and time its exit."""
+    """Run ``bimode-edu ARGV``; once ``ready()`` (and, if given, once its stderr shows
+    ``ready_on_stderr``: a condition the work itself reports, such as its progress bar) and
+    ``pause_s`` more, send ``sig`` (SIGINT to the process group, as Ctrl-C; SIGTERM to the
+    command, as ``kill``) and time its exit."""
+    import threading
+
     command = [sys.executable, "-m", "bimode_edu.cli", *argv]
     proc = subprocess.Popen(
         command,
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
-        text=True,
         start_new_session=True,  # its own process group, as a shell job
         preexec_fn=_as_from_a_terminal,
     )
+    chunks: list[bytes] = []  # stderr as it comes (a thread reads it, so a pipe never fills)
+    reader = threading.Thread(target=_read_into, args=(proc.stderr, chunks), daemon=True)
+    reader.start()
+
+    def condition() -> bool:
+        if ready is not None and not ready():
+            return False
+        return ready_on_stderr is None or ready_on_stderr in _text(chunks)
+
     try:
-        wait_for(ready, proc, ready_limit_s)
+        wait_for(condition, proc, ready_limit_s)
         time.sleep(pause_s)
         if proc.poll() is not None:
-            err = proc.communicate()[1]
+            reader.join(timeout=exit_limit_s)
+            err = _text(chunks)
             return Stop(name, "none (it finished first)", float("nan"), proc.returncode, err)
         start = time.monotonic()
         if sig == "SIGINT":
             os.killpg(proc.pid, signal.SIGINT)
         else:
             proc.send_signal(getattr(signal, sig))
-        err = proc.communicate(timeout=exit_limit_s)[1]
+        proc.wait(timeout=exit_limit_s)
         latency = time.monotonic() - start
+        reader.join(timeout=exit_limit_s)
+        err = _text(chunks)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -107,6 +123,16 @@ def stop_after(
     while _group_members(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     return Stop(name, sig, latency, proc.returncode, err, _group_members(proc.pid))
+
+
+def _read_into(stream, chunks: list[bytes]) -> None:
+    """Append what the binary ``stream`` gives to ``chunks`` as it comes, until it closes."""
+    for piece in iter(lambda: stream.read1(4096), b""):
+        chunks.append(piece)
+
+
+def _text(chunks: list[bytes]) -> str:
+    return b"".join(chunks).decode("utf-8", errors="replace")
 
 
 def _as_from_a_terminal() -> None:

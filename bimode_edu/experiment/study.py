@@ -19,6 +19,7 @@ the intervals are in :mod:`~bimode_edu.evaluation.stats`.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -42,17 +43,20 @@ from ..evaluation.results import DISPLAY_NAMES, PAPER_TABLE_II
 from ..learning.mismatch import zu_mismatch
 from ..learning.model import PolicyConfig
 from ..learning.policy import (
+    check_published,
     find_published,
     find_published_evaluation,
     finished,
     policy_digest,
     published_dirs,
+    read_listed,
 )
 from ..learning.train import policy_dir
 from ..runtime import cache, presets
 from ..runtime.files import provenance, write_json
 from ..runtime.pool import Job, default_workers, run_jobs
-from ..runtime.settings import bar_disable
+from ..runtime.records import RUNS_FORMAT, check_runs
+from ..runtime.settings import about, announce, bar_disable
 
 #: Training seeds per cell of the inputs study (the main ablation uses 0..2 of them).
 STUDY_SEEDS = 5
@@ -133,7 +137,7 @@ def train_job(config: dict, seed: int, report=None) -> str:
     return str(ensure_policy(config, seed, demos, progress=False, report=report))
 
 
-STUDY_FORMAT = "bimode-edu-study/1"
+STUDY_FORMAT = RUNS_FORMAT  # (study.json and runs.json share it)
 #: The factors of the 2 x 2 ablation, as the configurations that have them.
 HAS = {
     "decoder conditioning": {"decoder-conditioned", "bimode"},
@@ -194,6 +198,7 @@ def run_study(
     ``seeds``: training seeds per cell (default :data:`STUDY_SEEDS`); fewer is a first look whose
     intervals, at one seed, cover the rollouts only."""
     presets.check(preset)
+    check_published(preset)  # a damaged published file is named before any work
     started = time.perf_counter()
     folder = Path(out) / f"{preset}-study"
     dataset = ensure_dataset(presets.DEMOS_PER_CONDITION[preset], progress=progress)
@@ -211,6 +216,9 @@ def run_study(
             digests[r.label] = published[r.label]["digest"]
     # a published policy is installed where the cache keeps published ones: its path, not ours
     todo = [r for r in runs if r.label not in digests]
+    line = cost_line(todo, checkpoints, preset, jobs)
+    if line:
+        announce(line)
     trained = _train(todo, {r.label: checkpoints[r.label] for r in todo}, preset, progress, jobs)
     checkpoints.update({label: Path(path) for label, path in trained.items()})
     for r in runs:
@@ -237,7 +245,7 @@ def run_study(
                 continue
             ckpt = checkpoints[r.label]
             if not finished(ckpt):
-                raise RuntimeError(
+                raise ValueError(
                     f"the published study has no {kind} measurement of {r.label} "
                     f"({names[key]}) and its policy is not in the cache: run "
                     "`bimode-edu reproduce --study` without --published-evaluations to train "
@@ -292,7 +300,12 @@ def published_runs(preset: str) -> dict[str, dict]:
     for root in published_dirs(preset):
         path = root / RUNS_FILE
         if path.is_file():
-            return json.loads(path.read_text())["policies"]
+            record = read_listed(root, RUNS_FILE, "files")
+            if record is None:
+                raise ValueError(
+                    f"{path}: not listed in {root / 'index.json'} (its SHA-256 is checked there)"
+                )
+            return dict(check_runs(record, path, STUDY_FORMAT))
     return {}
 
 
@@ -303,6 +316,56 @@ def published_seeds(preset: str) -> int | None:
     runs = published_runs(preset)
     seeds = [p["seed"] for p in runs.values() if p["inputs"] == "paper"]
     return max(seeds) + 1 if seeds else None
+
+
+#: The most training seeds per cell a study takes: 12 would resolve most comparisons (the
+#: engineering notes); a hundred is weeks of training on a laptop.
+MAX_STUDY_SEEDS = 100
+
+
+def check_study_seeds(seeds: int, preset: str) -> int:
+    """``seeds`` per cell if a study can take them, else one line saying what it would cost."""
+    if not 1 <= seeds <= MAX_STUDY_SEEDS:
+        n = len(study_runs(preset, min(max(seeds, 1), 1000)))
+        cost = ""
+        step_s = presets.STEP_S.get(preset)
+        if step_s is not None:
+            steps = presets.MODEL[preset]["steps"]
+            cost = f", {about(n * steps * step_s / (os.cpu_count() or 1))} of training here"
+        raise ValueError(
+            f"--study-seeds {seeds}: expected 1 to {MAX_STUDY_SEEDS} ({seeds} seeds per cell "
+            f"would be {n} trainings{cost})"
+        )
+    return seeds
+
+
+def cost_line(
+    todo: list[Run], checkpoints: dict[str, Path], preset: str, jobs: int | None
+) -> str | None:
+    """What the study is about to train and measure, about how long it takes on this machine
+    (the preset's measured step and measurement times, the workers its cores give), and how to
+    stop and resume it; None where nothing is to be trained."""
+    fresh = [r for r in todo if not find_published(checkpoints[r.label].parent.name, preset)]
+    if not fresh:
+        return None
+    workers = jobs or default_workers(len(fresh))
+    what = (
+        f"the study trains {len(fresh)} polic{'y' if len(fresh) == 1 else 'ies'} "
+        f"({fresh[0].config.steps} steps each) and measures them"
+    )
+    step_s, measure_s = presets.STEP_S.get(preset), presets.EVALUATE_S.get(preset)
+    if step_s is None or measure_s is None:  # (no measured time: the paper's GPU preset)
+        how_long = f" on {workers} worker{'s' if workers > 1 else ''}"
+    else:
+        seconds = sum(r.config.steps * step_s + len(_measurements(r)) * measure_s for r in fresh)
+        how_long = (
+            f": {about(seconds / workers)} on {workers} worker{'s' if workers > 1 else ''} "
+            f"of this machine's {os.cpu_count()} cores"
+        )
+    return (
+        f"{what}{how_long}. Ctrl-C stops it, keeping every finished training and measurement; "
+        "the same command goes on from there"
+    )
 
 
 def _train(
@@ -473,9 +536,10 @@ def _write(folder: Path, record: dict, results: dict, names: dict[str, str]) -> 
     from ..plots.study import plot_factor_effects, plot_main_effects, plot_zu
     from ..runtime.files import atomic_write, save_figure
 
-    publish({}, folder / "policies", {names[key]: results[key] for key in names})
     runs = {"format": STUDY_FORMAT, "policies": record["provenance"]["policies"]}
-    write_json(folder / "policies" / RUNS_FILE, runs, strict=True)
+    check_runs(runs, folder / "policies" / RUNS_FILE, STUDY_FORMAT)  # what its reader checks
+    evaluations = {names[key]: results[key] for key in names}
+    publish({}, folder / "policies", evaluations, files={RUNS_FILE: runs})
     figures = {"effects.png": plot_main_effects, "factors.png": plot_factor_effects}
     figures["zu.png"] = plot_zu
     for name, draw in figures.items():

@@ -306,25 +306,45 @@ def directive_map(policy: TrainedPolicy, demos: Demonstrations, episodes: Sequen
                 [interpolate_command(policy.commands, lab, policy.levels) for lab in labels]
             )
             response[g] = _measure(axis, _predict(policy, x, z), direction).mean()
-        at = [int(np.argmin(np.abs(grid - v))) for v in policy.levels]
-        own_levels = response[at]
         out[f"{axis}_response"] = response.tolist()
-        if not (np.diff(own_levels) > 0).all():
-            out[axis] = grid.tolist()
-            out["note"][axis] = f"level responses {np.round(own_levels, 4).tolist()} do not rise"
-            continue
-        if axis == "temporal":  # the pace: stroke durations (1 / displacement) on a line
-            target = 1.0 / np.interp(grid, policy.levels, 1.0 / own_levels)
-        else:
-            target = np.interp(grid, policy.levels, own_levels)
-        warp = np.empty(len(grid))
-        for a, b in itertools.pairwise(at):  # each segment between two levels alone
-            seg = slice(a, b + 1)
-            rising = np.maximum.accumulate(response[seg])
-            warp[seg] = np.interp(target[seg], rising, grid[seg])
-        warp[at] = grid[at]
+        warp, note = map_from_response(axis, response, policy.levels, grid)
         out[axis] = warp.tolist()
+        if note:
+            out["note"][axis] = note
     return out
+
+
+def map_from_response(
+    axis: str, response: np.ndarray, levels, grid: np.ndarray = MAP_GRID
+) -> tuple[np.ndarray, str | None]:
+    """(the map of one axis on ``grid``, a note or None): the path position whose measured
+    ``response`` lies on the line through the level responses (:func:`directive_map`).
+
+    Always a valid map: each level maps to itself and the map never decreases. Where no line
+    can be drawn it is the identity, with a note saying why: level responses that do not rise
+    (an untrained or too small policy), or, for the pace, a level whose displacement is not
+    forward (its stroke duration, 1 / displacement, would be negative or infinite)."""
+    at = [int(np.argmin(np.abs(grid - v))) for v in levels]
+    own = response[at]
+    if not (np.diff(own) > 0).all():
+        return grid.copy(), f"level responses {np.round(own, 4).tolist()} do not rise"
+    if axis == "temporal" and not (own > 0).all():
+        return grid.copy(), (
+            f"level displacements {np.round(own, 4).tolist()} are not all forward: no stroke "
+            "duration to put on a line"
+        )
+    if axis == "temporal":  # the pace: stroke durations (1 / displacement) on a line
+        target = 1.0 / np.interp(grid, levels, 1.0 / own)
+    else:
+        target = np.interp(grid, levels, own)
+    warp = np.empty(len(grid))
+    for a, b in itertools.pairwise(at):  # each segment between two levels alone
+        seg = slice(a, b + 1)
+        rising = np.maximum.accumulate(response[seg])
+        first = np.concatenate([[True], np.diff(rising) > 0])  # np.interp needs rising points
+        warp[seg] = np.interp(target[seg], rising[first], grid[seg][first])
+    warp[at] = grid[at]
+    return warp, None
 
 
 def _leverage(lo: dict, hi: dict) -> dict:

@@ -38,6 +38,7 @@ from ..data.dataset import Normalizer
 from ..runtime import cache
 from ..runtime.cache import CHECKPOINT_FORMAT, PUBLISHED_FORMAT
 from ..runtime.files import PACKAGE, atomic_write, sha256_file, write_json
+from ..runtime.records import FILES, check_record, read_json
 from ..task.directives import LEVELS, check_directive, interpolate_command
 from .model import BiModePolicy, PolicyConfig
 
@@ -82,8 +83,8 @@ def check_contents(state: dict, path: object) -> dict:
     """Refuse, naming ``path``, a checkpoint whose numbers no training writes: a normalisation
     statistic that is not 15 finite values (standard deviations > 0), levels that do not
     increase within [0, 1], a latent command that is not finite where training demonstrations
-    had its level (``command_counts``; without them, an axis with no command), a directive map
-    that is not finite and increasing. Returns ``state``."""
+    had its level (``command_counts``; without them, any), a directive map that is not finite or
+    decreases. Returns ``state``."""
     norm = state.get("normalizer")
     if not isinstance(norm, Mapping):
         raise ValueError(f"{path}: no normalisation statistics (normalizer)")
@@ -120,16 +121,26 @@ def check_contents(state: dict, path: object) -> dict:
         if counts.shape != commands.shape or not (counts >= 0).all():
             raise ValueError(f"{path}: command_counts {_describe(counts)} do not fit the commands")
         trained = counts > 0
-    else:  # a checkpoint from before the counts: every axis needs at least one command
-        trained = np.zeros(commands.shape, dtype=bool)
-        trained[np.arange(len(commands)), np.argmax(np.isfinite(commands), axis=1)] = True
+    else:  # hand-made, or from before the counts: nothing says a level went without demos
+        bad = np.argwhere(~np.isfinite(commands))
+        if len(bad):
+            s, j = bad[0]
+            raise ValueError(
+                f"{path}: latent_commands[{s}][{j}] = {commands[s, j]}, the command of level "
+                f"{levels[j]:g}, is not a number, and no command_counts say that no training "
+                "demonstration had that level; expected a finite command per axis and level"
+            )
+        trained = np.ones(commands.shape, dtype=bool)
     bad = np.argwhere(trained & ~np.isfinite(commands))
-    if len(bad) or not np.isfinite(commands).any(axis=1).all():
-        s, j = bad[0] if len(bad) else (int(np.argmin(np.isfinite(commands).any(axis=1))), 0)
+    if len(bad):
+        s, j = bad[0]
         raise ValueError(
             f"{path}: latent_commands[{s}][{j}] = {commands[s, j]}, the command of level "
             f"{levels[j]:g}, is not a number although training demonstrations had that level"
         )
+    if not np.isfinite(commands).any(axis=1).all():
+        s = int(np.argmin(np.isfinite(commands).any(axis=1)))
+        raise ValueError(f"{path}: latent_commands[{s}] has no finite command at any level")
     dmap = state.get("directive_map")
     if isinstance(dmap, Mapping) and "grid" in dmap:
         grid = _floats(dmap["grid"], path, "directive_map.grid")
@@ -137,10 +148,16 @@ def check_contents(state: dict, path: object) -> dict:
             if key not in dmap:
                 continue
             v = _floats(dmap[key], path, f"directive_map.{key}")
-            if v.shape != grid.shape or not np.isfinite(v).all() or (np.diff(v) < 0).any():
+            if v.shape != grid.shape or not np.isfinite(v).all():
                 raise ValueError(
-                    f"{path}: directive_map.{key} is {_describe(v)}; expected one finite, "
-                    f"non-decreasing value per grid point ({len(grid)})"
+                    f"{path}: directive_map.{key} is {_describe(v)}; expected one finite "
+                    f"value per grid point ({len(grid)})"
+                )
+            if (np.diff(v) < 0).any():
+                i = int(np.argmax(np.diff(v) < 0)) + 1
+                raise ValueError(
+                    f"{path}: directive_map.{key} goes down, from {v[i - 1]:.4g} to {v[i]:.4g} "
+                    f"at directive {grid[i]:.4g}; expected a map that never decreases"
                 )
     return state
 
@@ -281,7 +298,16 @@ _NOT_PUBLISHED = ("model", "optimizer", "generator", "torch_rng", "published")
 
 
 def _save(path: Path, state: dict) -> None:
-    """``torch.save(state)`` to ``path`` atomically."""
+    """``torch.save(state)`` to ``path`` atomically, once it passes the checks every reader
+    applies (:func:`check_contents`): nothing is written that its own reader would refuse, and
+    a state that fails says why and leaves the file as it was."""
+    try:
+        check_contents(state, path)
+    except ValueError as err:
+        raise ValueError(
+            f"{err} (so it was not written, and the file there is as it was: this is no usable "
+            "policy)"
+        ) from err
     buffer = io.BytesIO()
     torch.save(state, buffer)
     atomic_write(path, buffer.getvalue())
@@ -291,12 +317,14 @@ def publish(
     checkpoints: Mapping[str, str | os.PathLike],
     out: str | os.PathLike,
     evaluations: Mapping[str, Mapping] | None = None,
+    files: Mapping[str, Mapping] | None = None,
 ) -> dict:
     """Write each finished checkpoint (its cache folder's name -> path) as a published policy in
     ``out/NAME/``, each of ``evaluations`` (the evaluation cache's file name ``KEY-KIND.json`` ->
-    its record) as ``out/evaluations/KEY-KIND.json``, then ``out/index.json`` with every file's
-    SHA-256; published policies and evaluations in ``out`` that are not among them are removed.
-    Returns the index."""
+    its record) as ``out/evaluations/KEY-KIND.json``, each of ``files`` (a name -> its record,
+    already checked by its writer: a study's ``runs.json``) as standard JSON beside them, then
+    ``out/index.json`` with every file's SHA-256; published policies and evaluations in ``out``
+    that are not among them are removed. Returns the index."""
     out = Path(out)
     policies = {}
     for name, path in checkpoints.items():
@@ -332,6 +360,7 @@ def publish(
         # published evaluation published again already holds that name, kept as it is
         if isinstance(kept, str) and ("/" in kept or os.sep in kept):
             record = {**record, "checkpoint": Path(kept).parent.name}
+        check_record(file, record, out / EVALUATIONS_DIR / file)  # what its reader will check
         target = write_json(out / EVALUATIONS_DIR / file, record)  # as the cache writes it
         published_evaluations[file] = sha256_file(target)
     index = {
@@ -339,6 +368,11 @@ def publish(
         "policies": dict(sorted(policies.items())),
         "evaluations": dict(sorted(published_evaluations.items())),
     }
+    if files:
+        index["files"] = {
+            name: sha256_file(write_json(out / name, record, strict=True))
+            for name, record in sorted(files.items())
+        }
     write_json(out / INDEX_FILE, index)
     for stale in out.iterdir():
         if stale.is_dir() and stale.name not in policies and (stale / CONFIG_FILE).is_file():
@@ -401,28 +435,21 @@ def find_published(name: str, preset: str) -> Path | None:
 
 def find_published_evaluation(name: str, preset: str) -> dict | None:
     """The published evaluation ``name`` (an evaluation cache file's name, ``KEY-KIND.json``) of
-    ``preset``'s published policies, checked against its index's SHA-256; None where none is
-    published. Its key covers the policy's digest, the dataset and the settings, so a published
-    evaluation is only found for the policy, data and settings it measured."""
+    ``preset``'s published policies, checked against its index's SHA-256 and for its shape and
+    numbers (:mod:`~bimode_edu.runtime.records`); None where none is published. Its key covers
+    the policy's digest, the dataset and the settings, so a published evaluation is only found
+    for the policy, data and settings it measured."""
     for root in published_dirs(preset):
-        index_path = root / INDEX_FILE
-        if not index_path.is_file():
-            continue
-        digest = _read_index(index_path).get("evaluations", {}).get(name)
-        if digest is None:
-            continue
-        path = root / EVALUATIONS_DIR / name
-        if not path.is_file():
-            raise ValueError(f"{path}: missing (listed in {index_path})")
-        if sha256_file(path) != digest:
-            raise ValueError(
-                f"{path}: its SHA-256 does not match {index_path}'s: altered or damaged"
-            )
-        return json.loads(path.read_text())
+        if (root / INDEX_FILE).is_file():
+            record = read_listed(root, name)
+            if record is not None:
+                return record
     return None
 
 
 def _read_index(path: Path) -> dict:
+    """An ``index.json`` of published files, its shape checked: a SHA-256 per file of each
+    policy, per evaluation and per other file (``files``: a study's ``runs.json``)."""
     try:
         index = json.loads(path.read_text())
     except (OSError, ValueError) as err:
@@ -431,7 +458,73 @@ def _read_index(path: Path) -> dict:
         ) from err
     if not isinstance(index, dict) or index.get("format") != PUBLISHED_FORMAT:
         raise ValueError(f"{path}: not a {PUBLISHED_FORMAT} index")
+    policies = index.get("policies")
+    if not isinstance(policies, dict):
+        raise ValueError(f"{path}: policies = {policies!r:.60}; expected an object of policies")
+    for name, entry in policies.items():
+        digests = entry.get("sha256") if isinstance(entry, dict) else None
+        if not isinstance(digests, dict) or not all(_is_sha(d) for d in digests.values()):
+            raise ValueError(
+                f"{path}: policies[{name!r}].sha256 = {digests!r:.60}; expected a SHA-256 per file"
+            )
+    for key in ("evaluations", "files"):
+        listed = index.setdefault(key, {})
+        if not isinstance(listed, dict) or not all(_is_sha(d) for d in listed.values()):
+            raise ValueError(
+                f"{path}: {key} = {listed!r:.60}; expected a SHA-256 (64 hex digits) per file"
+            )
     return index
+
+
+def _is_sha(digest: object) -> bool:
+    return isinstance(digest, str) and len(digest) == 64 and set(digest) <= set("0123456789abcdef")
+
+
+def read_listed(root: Path, file: str, kind: str = "evaluations") -> object | None:
+    """The JSON of a file the ``index.json`` in ``root`` lists (``kind``: "evaluations", under
+    ``evaluations/``, or "files", beside the index), checked against its SHA-256 there; None
+    where the index does not list it. Hashes catch a damaged file, not a deliberate one: a file
+    changed and re-hashed in the index passes, and only the repository's history tells it."""
+    index_path = root / INDEX_FILE
+    digest = _read_index(index_path)[kind].get(file)
+    if digest is None:
+        return None
+    path = root / EVALUATIONS_DIR / file if kind == "evaluations" else root / file
+    if not path.is_file():
+        raise ValueError(f"{path}: missing (listed in {index_path})")
+    if sha256_file(path) != digest:
+        raise ValueError(f"{path}: its SHA-256 does not match {index_path}'s: altered or damaged")
+    record = read_json(path)
+    if kind == "evaluations":
+        return check_record(file, record, path)
+    if file not in FILES:
+        raise ValueError(f"{index_path}: lists {file!r}, which no reader knows: {sorted(FILES)}")
+    FILES[file](record, path)
+    return record
+
+
+def check_published(preset: str) -> int:
+    """Every file published for ``preset`` (its policies, their evaluations and the explorer's
+    grid, a study's measurements and ``runs.json``), read and checked as its readers check it,
+    before any work: the first damaged one is refused in one line naming the file, the key and
+    the value. Returns how many files were checked."""
+    n = 0
+    for root in published_dirs(preset):
+        index_path = root / INDEX_FILE
+        if not index_path.is_file():
+            continue
+        index = _read_index(index_path)
+        for name in index["policies"]:
+            read_published(root / name)
+            n += 2
+        for file in index["evaluations"]:
+            read_listed(root, file)
+            n += 1
+        for file in index["files"]:
+            read_listed(root, file, "files")
+            n += 1
+        n += 1
+    return n
 
 
 def read_published(folder: str | os.PathLike, expect: Mapping | None = None) -> dict:

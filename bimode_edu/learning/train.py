@@ -280,22 +280,8 @@ class _Run:
     def restore(self, config: PolicyConfig, seed: int, dataset_key: str) -> None:
         """Continue from the checkpoint at :attr:`path`; refused, naming what differs, if it was
         trained with another configuration, seed, device or dataset."""
-        state = load_checkpoint(self.path)
-        theirs = {**state["config"], "seed": state["seed"]}
-        ours = {**config.to_dict(), "seed": seed}
-        differ = [
-            f"{k} {theirs.get(k)!r}, not {ours.get(k)!r}"
-            for k in {**theirs, **ours}
-            if theirs.get(k) != ours.get(k)
-        ]
-        if differ:
-            raise ValueError(f"{self.path}: cannot resume, it was trained with {'; '.join(differ)}")
+        state = resumable(self.path, config, seed, self.dev)
         dev = self.dev
-        if state.get("device", "cpu") != dev.type:
-            raise ValueError(
-                f"{self.path}: was trained on {state.get('device', 'cpu')}, not "
-                f"{dev.type}; resume it on the same device"
-            )
         if state["dataset_key"] != dataset_key:
             raise ValueError(
                 f"{self.path}: was trained on dataset {state['dataset_key']}, not {dataset_key}"
@@ -309,12 +295,46 @@ class _Run:
         self.step, self.log, self.wall = state["step"], state["log"], state["wall_s"]
 
 
-def check_training_output(out: str | os.PathLike, resume: bool) -> None:
+def resumable(
+    path: Path, config: PolicyConfig, seed: int, device: str | torch.device = "cpu"
+) -> dict:
+    """The checkpoint at ``path`` if a training of ``config`` and ``seed`` on ``device`` can go
+    on from it; refused, naming what differs (an unreadable file, another configuration, seed or
+    device), otherwise. (The dataset is checked once it is loaded.)"""
+    state = load_checkpoint(path)
+    theirs = {**state["config"], "seed": state["seed"]}
+    ours = {**config.to_dict(), "seed": seed}
+    differ = [
+        f"{k} {theirs.get(k)!r}, not {ours.get(k)!r}"
+        for k in {**theirs, **ours}
+        if theirs.get(k) != ours.get(k)
+    ]
+    if differ:
+        raise ValueError(f"{path}: cannot resume, it was trained with {'; '.join(differ)}")
+    kind = torch.device(device).type
+    if state.get("device", "cpu") != kind:
+        raise ValueError(
+            f"{path}: was trained on {state.get('device', 'cpu')}, not {kind}; resume it on "
+            "the same device"
+        )
+    return state
+
+
+def check_training_output(
+    out: str | os.PathLike,
+    resume: bool,
+    config: PolicyConfig | None = None,
+    seed: int = 0,
+    device: str | torch.device = "cpu",
+) -> None:
     """Refuse, before any work, to train into a folder whose checkpoint is not to be resumed,
-    saying what it holds and how to go on."""
+    saying what it holds and how to go on; with ``resume`` and ``config``, a checkpoint there
+    that cannot be resumed (unreadable, another configuration, seed or device)."""
     path = Path(out) / CHECKPOINT
     if path.exists() and not resume:
         raise ValueError(f"{path} exists ({_describe_checkpoint(path)})")
+    if path.exists() and resume and config is not None:
+        resumable(path, config, seed, device)
 
 
 def _describe_checkpoint(path: Path) -> str:

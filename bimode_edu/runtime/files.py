@@ -40,28 +40,27 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 @contextlib.contextmanager
 def file_lock(path: str | os.PathLike, waiting: Callable[[], None] | None = None) -> Iterator[None]:
-    """Hold an exclusive advisory lock on ``path`` (created if absent) for the block, so that two
+    """Hold an exclusive lock on ``path`` (created if absent) for the block, so that two
     processes doing the same cached work take turns and the second finds the first's results.
     ``waiting()`` is called once if another process holds the lock, before waiting for it.
-    Where ``fcntl`` is missing (Windows) the block runs unlocked."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not on Linux or macOS
-        yield
-        return
+
+    The lock is the ``filelock`` package's: ``flock`` on Linux and macOS, ``msvcrt.locking`` on
+    Windows, so that no platform runs the block unlocked."""
+    from filelock import FileLock, Timeout
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            if waiting is not None:
-                waiting()
-            fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+    lock = FileLock(path)
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        if waiting is not None:
+            waiting()
+        lock.acquire()
+    try:
+        yield
+    finally:
+        lock.release()
 
 
 def atomic_write(path: str | os.PathLike, data: str | bytes) -> Path:

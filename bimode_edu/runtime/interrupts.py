@@ -10,10 +10,18 @@ Ctrl-C does, and remembers that a stop was asked for: a ``KeyboardInterrupt`` ra
 Python cannot pass it on (a weakref callback, a ``__del__``) would otherwise be swallowed with an
 "Exception ignored" notice and the work would go on; :func:`check`, called by the long loops
 (the worker pool, training, simulation), raises it again, and the notice is not printed.
+
+Once a command's work has ended (:func:`work_done`), a stop cannot interrupt it any more: in the
+``bimode-edu`` process (``handle_signals(process=True)``) it ends the process at once with the
+command's own exit code and one line saying that the work had ended and what it wrote is complete,
+until the process is gone (:func:`exit_after_cleanup` skips the interpreter's teardown of torch
+and MuJoCo, where a signal would otherwise kill it silently with -15).
 """
 
 from __future__ import annotations
 
+import atexit
+import os
 import signal
 import sys
 from collections.abc import Callable, Iterator
@@ -23,6 +31,8 @@ _describers: list[Callable[[], str | None]] = []  # the keeping blocks now open,
 _kept: list[str] = []  # what the blocks that ended said they left on disk
 _stop: list[int] = []  # the signal that asked this process to stop, once one did
 _command: list[bool] = []  # non-empty while a command runs under handle_signals
+_done: list[tuple[str, int]] = []  # (the command, its exit code) once its work has ended
+_process: list[bool] = []  # non-empty once handle_signals(process=True) has run: the CLI process
 
 
 @contextmanager
@@ -69,6 +79,54 @@ def reset() -> None:
     """Forget what earlier commands of this process kept and any stop they were asked for."""
     _kept.clear()
     _stop.clear()
+    _done.clear()
+
+
+def work_done(command: str, code: int) -> None:
+    """Say that ``command``'s work has ended with exit ``code`` (its files written, its last line
+    printed): from now on a stop does not interrupt anything, and says so."""
+    _done[:] = [(command, code)]
+
+
+def _stop_after_work(signum: int) -> None:
+    """A stop that came after the work had ended: in the CLI process, one line and the command's
+    own exit code at once; elsewhere (a test calling ``main``) only remembered."""
+    if not _process:
+        _on_signal_seen(signum)
+        return
+    command, code = _done[-1]
+    _flush()
+    line = (
+        f"\n{command}: {signal.Signals(signum).name} came after its work had ended; "
+        "everything it wrote is complete\n"
+    )
+    try:
+        os.write(2, line.encode())
+    except OSError:
+        pass
+    os._exit(code)
+
+
+def _flush() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):  # a closed pipe or stream
+            pass
+
+
+def exit_after_cleanup(code: Callable[[], int]) -> None:
+    """Register the CLI process's last exit step: once every other exit handler has run (the
+    worker pools' and multiprocessing's clean-up), flush and end the process with ``code`` at
+    once, skipping the interpreter's teardown of torch and MuJoCo (tenths of a second in which a
+    signal would end the process with -15 and no word). ``code()`` is the exit code then. Exit
+    handlers run last-registered first, so this is registered as the process starts."""
+
+    def last() -> None:
+        _flush()
+        os._exit(code())
+
+    atexit.register(last)
 
 
 def stop_requested() -> bool:
@@ -89,6 +147,9 @@ def _on_signal_seen(signum: int) -> None:
 
 
 def _on_signal(signum, frame) -> None:
+    if _done:
+        _stop_after_work(signum)
+        return
     _on_signal_seen(signum)
     raise KeyboardInterrupt
 
@@ -103,10 +164,17 @@ def _quiet_unraisable(hook) -> Callable:
 
 
 @contextmanager
-def handle_signals() -> Iterator[None]:
+def handle_signals(process: bool = False) -> Iterator[None]:
     """Within the block: SIGINT and SIGTERM raise ``KeyboardInterrupt`` and are remembered
-    (:func:`check`), and an interrupt Python swallowed prints no "Exception ignored" notice."""
+    (:func:`check`), and an interrupt Python swallowed prints no "Exception ignored" notice.
+
+    ``process``: the block is the ``bimode-edu`` process's whole command, so the handlers stay
+    after it, until the process exits: a stop after :func:`work_done` gets its line and the
+    command's exit code rather than a silent -15. Otherwise (a test or a script calling ``main``)
+    the previous handlers come back when the block ends."""
     reset()
+    if process:
+        _process.append(True)
     previous = {
         s: signal.signal(s, _on_signal)
         for s in (signal.SIGINT, signal.SIGTERM)
@@ -120,6 +188,7 @@ def handle_signals() -> Iterator[None]:
         yield
     finally:
         _command.pop()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        if not process:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
         sys.unraisablehook = hook

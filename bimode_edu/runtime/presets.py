@@ -58,6 +58,10 @@ EVALUATION = {
 #: A training step's wall time (s, one thread on this project's two-core machine): estimates
 #: only, for the line that announces a training.
 STEP_S = {"quick": 0.02, "cpu": 0.15}
+#: One measurement of one policy (its 45 rollouts, or the unseen levels'), in wall seconds on one
+#: core: estimates only (the cpu figure from a full run's evaluate stage on a two-core AMD EPYC,
+#: 229 s for 12 policies two at a time).
+EVALUATE_S = {"quick": 1.0, "cpu": 40.0}
 
 
 def check(preset: str) -> str:

@@ -44,9 +44,12 @@ def announce(line: str) -> None:
 
 
 def about(seconds: float) -> str:
-    """A rough duration for :func:`announce`: "about 40 s", "about 12 min", "about 2.5 h"."""
+    """A rough duration for :func:`announce`: "about 40 s", "about 12 min", "about 2.5 h",
+    "about 6 days"."""
     if seconds < 90:
         return f"about {max(seconds, 1):.0f} s"
     if seconds < 5400:
         return f"about {seconds / 60:.0f} min"
-    return f"about {seconds / 3600:.1f} h"
+    if seconds < 2 * 86400:
+        return f"about {seconds / 3600:.1f} h"
+    return f"about {seconds / 86400:.0f} days"

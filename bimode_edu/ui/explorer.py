@@ -194,13 +194,25 @@ def explorer_html(data: dict, title: str = "Move the directives") -> str:
     return page.replace("__TITLE__", title).replace("__DATA__", payload)
 
 
-def explorer_iframe(data: dict, height: int = 560) -> str:
+#: The explorer's frame takes its content's height, and keeps it as the content reflows (its rows
+#: wrap in a narrow column), so that nothing hides in a scroll inside the frame: an ``onload``
+#: handler of the ``<iframe>`` (the book's Results page carries the same one). Where the frame's
+#: document cannot be reached (a page opened as a file), the frame keeps its own height.
+FIT_FRAME_ONLOAD = (
+    "const f = this, d = f.contentDocument; if (d) new ResizeObserver(() => { f.style.height = "
+    "Math.ceil(d.documentElement.getBoundingClientRect().height) + 'px'; }).observe(d.body);"
+)
+
+
+def explorer_iframe(data: dict, height: int = 900) -> str:
     """The page inside an ``<iframe srcdoc>``: shown as it is in a notebook's output or a book
-    page, its ids and script kept apart from the page around it."""
+    page, its ids and script kept apart from the page around it. The frame then takes the
+    content's height (:data:`FIT_FRAME_ONLOAD`); ``height`` (px) holds until then, or where the
+    handler cannot run: the content is about 880 px tall in a 680 px column."""
     import html
 
     return (  # in a <div>: IPython warns of an output that starts with a bare <iframe>
         f'<div><iframe class="bimode-explorer" title="directive explorer" style="width: 100%; '
-        f'height: {height}px; border: 0" srcdoc="{html.escape(explorer_html(data))}">'
-        "</iframe></div>"
+        f'height: {height}px; border: 0" onload="{html.escape(FIT_FRAME_ONLOAD)}" '
+        f'srcdoc="{html.escape(explorer_html(data))}"></iframe></div>'
     )

@@ -9,11 +9,18 @@ sockets beside the connection file in Jupyter's runtime folder), which ipykernel
 which nothing off this machine reaches, and shuts down without that interrupt; a kernel that does
 not answer is still killed after jupyter_client's wait, and an interrupt on a cell timeout is
 unchanged.
+
+The grader (:mod:`bimode_edu.exercises.grader`) also starts its kernels with their stdout and
+stderr sent to a log file (``start_kernel(stdout=..., stderr=...)``, passed on to ``Popen``), so
+that a cell writing to file descriptor 1 does not reach the grader's output, and ends each with
+:meth:`QuietKernelManager.kill_now`: the kernel's whole process group killed at once, also while a
+Ctrl-C unwinds.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import uuid
 from pathlib import Path
 
@@ -39,3 +46,25 @@ class QuietKernelManager(AsyncKernelManager):
         if self.shutting_down:  # the interrupt jupyter_client sends before every shutdown
             return
         await super()._async_interrupt_kernel()
+
+    def kill_now(self) -> None:
+        """Kill the kernel and every process left in its process group (SIGKILL), then remove its
+        connection file and sockets. Synchronous, so that it runs even where no event loop does
+        (a Ctrl-C unwinding); a kernel already gone is no error. jupyter_client starts each
+        kernel in a session of its own, so the group is never this process's."""
+        provisioner = self.provisioner
+        process = getattr(provisioner, "process", None)
+        pgid = getattr(provisioner, "pgid", None)
+        if pgid and pgid != os.getpgrp() and hasattr(os, "killpg"):
+            try:
+                os.killpg(pgid, signal.SIGKILL)
+            except OSError:
+                pass
+        if process is not None:
+            try:
+                process.kill()
+                process.wait(timeout=5)
+            except Exception:  # already reaped, or a process that will not die: nothing more to do
+                pass
+        self.cleanup_connection_file()
+        self.cleanup_ipc_files()

@@ -1,5 +1,8 @@
 """Sphinx extension: the book shows every notebook with its exercises solved, each solution's
-code folded away behind a toggle (``hide-input``), its check's "passed" visible.
+code folded away behind a toggle (``hide-input``) labelled "Show solution" / "Hide solution"
+(each solution cell's ``mystnb.code_prompt_show`` / ``code_prompt_hide``, set by
+:mod:`bimode_edu.exercises.notebooks`; other folded cells keep MyST-NB's label), its check's
+"passed" visible.
 
 The notebooks as committed (``notebooks/``) are the students' versions, every exercise blank;
 this extension writes their solved versions (:func:`bimode_edu.exercises.notebooks.write_versions`)
