@@ -190,3 +190,20 @@ def test_the_teaching_page_lists_every_exercise_and_its_commands():
         assert f"| {eid} |" in page and ex.title in page, eid
     for command in ("exercises solve", "exercises student", "exercises grade", "exercises list"):
         assert f"bimode-edu {command}" in page, command
+
+
+def test_the_book_can_be_built_without_the_solutions(tmp_path, monkeypatch):
+    """``BIMODE_EDU_BOOK_SOLUTIONS=0``: the book's notebooks are the students' (every exercise
+    blank); the default shows the solutions; any other value is refused naming it."""
+    ext = _extension("exercises")
+    monkeypatch.setattr(ext, "SOLVED", tmp_path / "notebooks")
+    monkeypatch.setenv("BIMODE_EDU_BOOK_SOLUTIONS", "0")
+    written = ext.write_solved()
+    stub = next(p for p in written if p.name.startswith("01_")).read_text()
+    assert "raise NotImplementedError" in stub
+    monkeypatch.delenv("BIMODE_EDU_BOOK_SOLUTIONS")
+    solved = next(p for p in ext.write_solved() if p.name.startswith("01_")).read_text()
+    assert "raise NotImplementedError" not in solved
+    monkeypatch.setenv("BIMODE_EDU_BOOK_SOLUTIONS", "maybe")
+    with pytest.raises(ValueError, match="BIMODE_EDU_BOOK_SOLUTIONS='maybe': expected"):
+        ext.write_solved()

@@ -395,14 +395,25 @@ def test_jupyterlab_force_slider_reruns_the_rollout(page, jupyterlab):
     assert viewer.count() == 1 and "/static/" in viewer.get_attribute("src")
     _shot(cell, "lab_before")
 
-    # Drag the handle to the track's first quarter and release, as a hand would.
+    # Drag the handle to the track's first quarter and release, as a hand would; on a loaded
+    # machine a drag can land before the page follows the mouse: a hand that sees the slider
+    # unmoved drags again (the readout is the condition, not a pause).
     handle = slider.locator(".noUi-handle")
-    track = slider.locator(".noUi-target").bounding_box()
-    box = handle.bounding_box()
-    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-    page.mouse.down()
-    page.mouse.move(track["x"] + 0.25 * track["width"], box["y"] + box["height"] / 2, steps=12)
-    page.mouse.up()
+    for _ in range(3):
+        track = slider.locator(".noUi-target").bounding_box()
+        box = handle.bounding_box()
+        page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+        page.mouse.down()
+        page.mouse.move(track["x"] + 0.25 * track["width"], box["y"] + box["height"] / 2, steps=12)
+        page.mouse.up()
+        deadline = time.monotonic() + 30
+        while readout.inner_text() == before_value and time.monotonic() < deadline:
+            time.sleep(0.25)
+        if readout.inner_text() != before_value:
+            break
+    if readout.inner_text() == before_value:
+        _shot(cell, "lab_drag_failed")
+        pytest.fail(f"three drags left the force slider at {before_value}")
 
     page.wait_for_function(
         """([before]) => { const s = [...document.querySelectorAll('.widget-html-content')]

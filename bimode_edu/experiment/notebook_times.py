@@ -88,5 +88,5 @@ def markdown_table(times: dict[str, dict[str, float]], where: str) -> str:
     ]
     total_cold = sum(t["empty_cache_s"] for t in times.values())
     total_warm = sum(t["warm_s"] for t in times.values())
-    rows.append(f"| all eight | {total_cold:.0f} s | {total_warm:.0f} s |")
+    rows.append(f"| all {len(times)} | {total_cold:.0f} s | {total_warm:.0f} s |")
     return "\n".join(rows) + f"\n\nMeasured with `bimode-edu bench --notebooks` on {where}.\n"
