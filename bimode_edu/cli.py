@@ -959,8 +959,8 @@ def _exercises_options(c: argparse.ArgumentParser) -> None:
         "Each notebook runs from a copy in a temporary folder, in a fresh kernel; then the\n"
         "package's checks run again on the answers it defined, by name: what it printed counts\n"
         "for nothing. Points per exercise passed: "
-        f"implement {POINTS['implement']}, predict {POINTS['predict']}, "
-        f"explore {POINTS['explore']}.\n"
+        + ", ".join(f"{kind} {points}" for kind, points in POINTS.items())
+        + ".\n"
         "Exit code: 0 every exercise passed, 1 some did not, 2 some notebook could not be\n"
         "graded (missing, unreadable, its kernel died or did not stop) or the command was\n"
         "refused. BIMODE_EDU_QUICK=1 runs the notebooks in quick mode."
@@ -1054,7 +1054,7 @@ def _exercises(args: argparse.Namespace) -> int:
         )
     if args.action == "list":
         for eid, ex in EXERCISES.items():
-            print(f"{eid:4s} {ex.kind:9s} {ex.title:45s} {ex.teaches}")
+            print(f"{eid:4s} {ex.kind:11s} {ex.title:45s} {ex.teaches}")
         return 0
     if args.action in ("solve", "student"):
         if args.out is None:

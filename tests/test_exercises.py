@@ -17,7 +17,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bimode_edu.exercises import EXERCISES, check, closed_loop, control, features, learning
+from bimode_edu.exercises import (
+    EXERCISES,
+    check,
+    closed_loop,
+    control,
+    features,
+    learning,
+    loops,
+)
 from bimode_edu.exercises.cells import CELLS
 from bimode_edu.exercises.notebooks import (
     SOLUTION_PROMPTS,
@@ -48,7 +56,12 @@ def test_at_least_twenty_exercises_in_every_notebook_and_of_every_kind():
     assert len(EXERCISES) >= 20 and set(EXERCISES) == set(CELLS)
     per_notebook = {eid.split(".")[0] for eid in EXERCISES}
     assert per_notebook == {str(n) for n in range(1, 9)}
-    assert {x.kind for x in EXERCISES.values()} == {"implement", "predict", "explore"}
+    assert {x.kind for x in EXERCISES.values()} == {
+        "implement",
+        "predict",
+        "explore",
+        "closed-loop",
+    }
 
 
 @pytest.mark.parametrize("eid", IMPLEMENT)
@@ -1289,7 +1302,7 @@ def test_an_exercise_id_solve_does_not_know_is_one_line_naming_it(tmp_path, caps
     known = ", ".join(EXERCISES)
     assert _exercises_cli(["solve", "--from", str(src), "--out", str(out)], capsys) == (
         2,
-        f"bimode-edu exercises: error: {path}: a cell is exercise '9.9', not one of the 22 known "
+        f"bimode-edu exercises: error: {path}: a cell is exercise '9.9', not one of the {len(EXERCISES)} known "
         f"({known}); nothing was written",
     )
     assert not out.exists()
@@ -1317,3 +1330,212 @@ def test_a_truncated_notebook_in_solve_from_is_named(tmp_path, capsys):
         "nothing was written",
     )
     assert not out.exists()  # the first notebook is not written either
+
+
+# --- the closed-loop exercises: the student's earlier function inside the real system ---------------
+LOOP = [e for e, x in EXERCISES.items() if x.kind == "closed-loop"]
+
+
+def _earlier(eid: str):
+    """The reference solution of the exercise whose function closed-loop ``eid`` runs."""
+    return _solution(loops.RUNS[eid])
+
+
+def test_at_least_six_closed_loop_exercises_each_after_the_one_it_runs():
+    assert len(LOOP) >= 6 and set(loops.RUNS) == set(LOOP)
+    order = list(EXERCISES)
+    for eid in LOOP:
+        earlier = loops.RUNS[eid]
+        assert EXERCISES[earlier].kind == "implement", eid
+        assert earlier.split(".")[0] == eid.split(".")[0], eid  # the same notebook
+        assert order.index(earlier) < order.index(eid), eid
+        assert f'check("{eid}", {answer_name(earlier)})' == CELLS[eid].check, eid
+        assert CELLS[eid].stub == CELLS[eid].solution  # nothing new to write
+        assert EXERCISES[eid].time_limit_s and EXERCISES[eid].time_limit_s > 10.0
+
+
+def answer_name(eid: str) -> str:
+    from bimode_edu.exercises.grader import answer_of
+
+    return answer_of(eid).name
+
+
+@pytest.mark.parametrize("eid", LOOP)
+def test_a_closed_loop_passes_with_the_reference_and_is_not_done_with_the_stub(eid):
+    """The earlier exercise's reference solution drives the system as the library does; the
+    earlier exercise's stub makes the check say "not done yet", naming the exercise to solve,
+    and its helper still runs the library's side and draws it (so an unsolved notebook runs to
+    its end)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import time
+
+    start = time.perf_counter()
+    result = check(eid, _earlier(eid))
+    assert result.passed, result
+    assert time.perf_counter() - start < EXERCISES[eid].time_limit_s
+
+    def stub(*args):
+        raise NotImplementedError  # your code here
+
+    result = check(eid, stub)
+    assert result.status == "not done", result
+    assert f"solve exercise {loops.RUNS[eid]} first" in str(result), result
+    helper = LOOP_HELPERS[eid]
+    run = helper(stub)
+    assert run.not_done and run.yours is None and run.library is not None
+    import matplotlib.pyplot as plt
+
+    fig = run.figure()
+    assert fig.axes and "solve exercise" in fig._suptitle.get_text()
+    plt.close(fig)
+    fig = helper(_earlier(eid)).figure()
+    assert fig.axes and "solve exercise" not in fig._suptitle.get_text()
+    plt.close(fig)
+    assert check(eid, EXERCISES[eid].reference).passed  # the library's own function
+
+
+LOOP_HELPERS = {
+    "1.5": lambda fn: loops.pair_with(observer_step=fn),
+    "1.6": lambda fn: loops.pair_with(follower_law=fn),
+    "2.3": loops.count_on_demonstrations,
+    "3.4": loops.features_on_demonstrations,
+    "3.5": loops.lines_of_demonstrations,
+    "6.4": loops.rollout_with,
+    "7.3": loops.effects_on_table,
+}
+
+_HAS = "{'decoder_conditioning':{'decoder-conditioned','bimode'},'use_zu':{'baseline','decoder-conditioned'}}"
+#: Wrong answers whose own exercise may or may not catch them, each of which the closed loop must
+#: reject: a sign, a channel or a term left out, a weighting reversed, a count off by one on some
+#: trials.
+LOOP_MUTANTS = {
+    "1.5": [
+        (
+            "observer sign",
+            "def f(lp,u,v,jn,g,dt):\n a=1/(1+g*dt); m=jn*g*v\n lp=a*lp+(1-a)*(u+m)\n return lp, lp+m",
+        ),
+        (
+            "u alone filtered",
+            "def f(lp,u,v,jn,g,dt):\n a=1/(1+g*dt); m=jn*g*v\n lp=a*lp+(1-a)*u\n return lp, lp-m",
+        ),
+        (
+            "scalars only",
+            "def f(lp,u,v,jn,g,dt):\n a=1/(1+g*dt); m=jn*g*float(v)\n lp=a*lp+(1-a)*(u+m)\n return lp, lp-m",
+        ),
+    ],
+    "1.6": [
+        (
+            "no force channel",
+            "def f(kp,kd,kf,thl,thf,vl,vf,tl,tf,d):\n return kp*(thl-thf)+kd*(vl-vf)+d",
+        ),
+        (
+            "no DOB",
+            "def f(kp,kd,kf,thl,thf,vl,vf,tl,tf,d):\n return kp*(thl-thf)+kd*(vl-vf)-kf*(tl+tf)",
+        ),
+        (
+            "force channel on the difference",
+            "def f(kp,kd,kf,thl,thf,vl,vf,tl,tf,d):\n return kp*(thl-thf)+kd*(vl-vf)-kf*(tl-tf)+d",
+        ),
+    ],
+    "2.3": [
+        (
+            "each pass counted",
+            "def f(t,x):\n from bimode_edu.task.metrics import detect_strokes\n return 2*detect_strokes(t,x).count",
+        ),
+        (
+            "one fewer on the slow trials",
+            "def f(t,x):\n from bimode_edu.task.metrics import detect_strokes\n return detect_strokes(t,x).count-int(t[-1]-t[0]>15)",
+        ),
+    ],
+    "3.4": [
+        (
+            "mean per stroke",
+            "def f(t,p,b):\n return float(np.mean([np.mean(p[(t>=s)&(t<e)],axis=0) for s,e in zip(b[:-1],b[1:])]))",
+        ),
+        (
+            "Joint2 only",
+            "def f(t,p,b):\n return float(np.mean([np.median(p[(t>=s)&(t<e),0]) for s,e in zip(b[:-1],b[1:])]))",
+        ),
+    ],
+    "3.5": [
+        (
+            "R as the standard deviation",
+            "def f(x,y):\n x,y=np.asarray(x,float),np.asarray(y,float); a,b=np.polyfit(x,y,1)\n return a,b,y.std()",
+        ),
+        (
+            "R of the level means",
+            "def f(x,y):\n x,y=np.asarray(x,float),np.asarray(y,float); u=np.unique(x); m=np.array([y[x==v].mean() for v in u]); a,b=np.polyfit(u,m,1)\n return a,b,np.ptp(m)",
+        ),
+    ],
+    "6.4": [
+        (
+            "reversed weights",
+            "def f(p,m):\n w=np.exp(-m*np.arange(len(p)))[::-1]\n return (w[:,None]*p).sum(0)/w.sum()",
+        ),
+        ("the newest prediction only", "def f(p,m):\n return np.asarray(p)[-1]"),
+        (
+            "a sum, not a mean",
+            "def f(p,m):\n w=np.exp(-m*np.arange(len(p)))\n return (w[:,None]*p).sum(0)",
+        ),
+    ],
+    "7.3": [
+        (
+            "without minus with",
+            f"def f(v,fac):\n has={_HAS}[fac]\n return float(np.mean([x for k,x in v.items() if k not in has])-np.mean([x for k,x in v.items() if k in has]))",
+        ),
+        (
+            "the factors swapped",
+            f"def f(v,fac):\n has={_HAS}['use_zu' if fac=='decoder_conditioning' else 'decoder_conditioning']\n return float(np.mean([x for k,x in v.items() if k in has])-np.mean([x for k,x in v.items() if k not in has]))",
+        ),
+    ],
+}
+
+
+def test_every_closed_loop_exercise_keeps_two_mutants():
+    assert set(LOOP_MUTANTS) == set(LOOP)
+    assert all(len(ms) >= 2 for ms in LOOP_MUTANTS.values())
+
+
+@pytest.mark.parametrize(
+    ("eid", "name", "source"), [(e, n, s) for e, ms in LOOP_MUTANTS.items() for n, s in ms]
+)
+def test_every_closed_loop_mutant_is_rejected_with_what_differs_and_a_hint(eid, name, source):
+    result = check(eid, _m(source))
+    assert result.status == "fail", f"{eid}: the mutant '{name}' passed"
+    text = str(result)
+    assert text.startswith(f"✗ Exercise {eid}") and "Hint:" in text, text
+    assert ("expected" in text and "got" in text) or "raised" in text or "stopped" in text, text
+    assert "Traceback" not in text and not _DOUBLED.search(text.splitlines()[0]), text
+
+
+def test_a_closed_loop_answer_that_raises_or_returns_garbage_is_one_line():
+    def broken(lp, u, velocity, jn, g, dt):
+        return lp / 0.0 + u["x"]
+
+    text = str(check("1.5", broken))
+    assert text.startswith("✗ Exercise 1.5") and "your observer_step raised" in text, text
+    text = str(check("6.4", lambda predictions, m: "yes"))
+    assert "your ensemble_step returned" in text and "text" in text, text
+    text = str(check("7.3", lambda values, factor: None))
+    assert "your main_effect returned None" in text, text
+    assert check("1.5", 3.0).status == "fail"  # not a function
+
+
+def test_the_default_paths_are_unchanged_by_the_hooks():
+    """A hook given: the library's own functions through it give the library's run."""
+    import functools
+
+    from bimode_edu.control import teleop
+    from bimode_edu.control.bilateral import BilateralController
+
+    plain = teleop.free_motion(duration=0.6)
+    hooked = teleop.free_motion(
+        duration=0.6,
+        controller=functools.partial(
+            BilateralController, observer_step=control._observer_reference
+        ),
+    )
+    assert np.allclose(plain.recording.theta_true, hooked.recording.theta_true, atol=1e-9)
+    assert np.abs(plain.recording.tau - hooked.recording.tau).max() < 1e-9

@@ -34,6 +34,7 @@ from bimode_edu.exercises.grader import (
     summary,
     total_lines,
 )
+from bimode_edu.exercises.loops import RUNS
 from bimode_edu.exercises.notebooks import exercise_source
 
 nbformat = pytest.importorskip("nbformat")
@@ -78,9 +79,12 @@ def test_each_answer_is_taken_by_the_name_its_stub_defines():
             if isinstance(s, ast.Expr) and isinstance(s.value, ast.Call)
         ][-1]
         assert ast.unparse(call.args[1]) == answer.name, eid  # the check reads the stub's name
-        assert re.search(rf"^(def {answer.name}\(|{answer.name} =)", CELLS[eid].stub, re.M), eid
         assert set(answer.measured) == {k.arg for k in call.keywords}, eid
         kind = EXERCISES[eid].kind
+        if kind == "closed-loop":  # it runs the function an earlier exercise's stub defines
+            assert answer.name == answer_of(RUNS[eid]).name and not answer.measured, eid
+            continue
+        assert re.search(rf"^(def {answer.name}\(|{answer.name} =)", CELLS[eid].stub, re.M), eid
         assert bool(answer.measured) == (kind != "implement"), eid
     assert answer_of("1.4").measured == {"sweep": "sweep"}
     assert answer_of("6.3").measured == {"response": "responses[0]"}
@@ -91,7 +95,7 @@ def test_each_answer_is_taken_by_the_name_its_stub_defines():
 def test_the_exercises_are_the_packages_and_worth_their_kind():
     assert exercises_of(4) == ["4.1", "4.2", "4.3"]
     assert sum(map(len, (exercises_of(n) for n in range(1, 9)))) == len(EXERCISES)
-    assert POINTS == {"implement": 3, "predict": 1, "explore": 2}
+    assert POINTS == {"implement": 3, "predict": 1, "explore": 2, "closed-loop": 2}
 
 
 def test_the_notebook_is_told_by_its_name_or_its_cells():

@@ -16,7 +16,7 @@ what a real system has: encoder angles and its own torque commands. Every array 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -220,6 +220,18 @@ class BilateralController(_ObserverOutputs):
     ``y = x @ M`` on a state vector ``x`` (see ``_X_SEGMENTS``). ``M`` is not written by hand:
     :meth:`_compile` obtains it by running the readable :meth:`_linear_tick` on the unit vectors.
     ``compiled=False`` runs :meth:`_linear_tick` itself every tick (the reference; same numbers).
+
+    Two optional hooks put someone else's step in the loop (the closed-loop exercises: a
+    student's observer or law drives the pair); given either, the tick runs uncompiled, and the
+    default (neither) is untouched:
+
+    * ``observer_step(lp, u, velocity, jn, g, dt) -> (lp, estimate)`` replaces the DOB/RFOB
+      filter of both arms (exercise 1.2's function): every array (n_envs, 2, 2, 5), axis 1
+      [DOB, RFOB], axis 2 [leader, follower]; ``jn`` (2, 5) kg m^2, ``g`` rad/s (a float when
+      every cutoff is the same), ``dt`` s;
+    * ``follower_law(kp, kd, kf, th_l, th_f, v_l, v_f, tau_l, tau_f, dis_f) -> tau_ref_f``
+      replaces the follower's half of :func:`four_channel_law` (exercise 1.3's function): gains
+      (5,), the rest (n_envs, 5); its command is saturated as the library's is.
     """
 
     def __init__(
@@ -230,9 +242,14 @@ class BilateralController(_ObserverOutputs):
         damping: np.ndarray,
         n_envs: int = 1,
         compiled: bool = True,
+        observer_step: Callable | None = None,
+        follower_law: Callable | None = None,
     ) -> None:
         if n_envs < 1:
             raise ValueError(f"n_envs = {n_envs}: expected at least 1")
+        self._observer_step, self._follower_law = observer_step, follower_law
+        if observer_step is not None or follower_law is not None:
+            compiled = False  # a hook runs the readable tick itself
         self.config = config
         self.gravity = gravity
         shape = (n_envs, 2, N_JOINTS)
@@ -362,11 +379,45 @@ class BilateralController(_ObserverOutputs):
         np.multiply(v, self.damping, out=self._friction)
         u_rfob -= self._friction
         np.multiply(v_obs, self.observer.jn_g, out=self._momentum)
-        self.observer.update(self._obs_in, self._momentum)
+        if self._observer_step is None:
+            self.observer.update(self._obs_in, self._momentum)
+        else:
+            self._hooked_observer(v_obs)
         # The law, for both arms at once: each arm's "other" is the other arm.
         gains = self._kp, self._kd, self._kf
         arms = self.theta, v, theta_other, v_other  # each arm, and the other arm
         np.copyto(tau, four_channel_law(*gains, *arms, self._reac_l, self._reac_f, self._dob))
+        if self._follower_law is not None:
+            reac, th = self._reac, self.theta
+            tau[:, 1] = self._follower_law(
+                self._kp[1],
+                self._kd[1],
+                self._kf,
+                th[:, 0],
+                th[:, 1],
+                v[:, 0],
+                v[:, 1],
+                reac[:, 0],
+                reac[:, 1],
+                self._dob[:, 1],
+            )
+
+    def _hooked_observer(self, v_obs: np.ndarray) -> None:
+        """The DOB/RFOB tick through the ``observer_step`` hook (see the class docstring)."""
+        obs, shape = self.observer, self._obs_in.shape
+        cutoff = obs.cutoff
+        g = float(cutoff.flat[0]) if np.all(cutoff == cutoff.flat[0]) else cutoff.copy()
+        velocity = np.broadcast_to(v_obs, shape).copy()
+        lp, estimate = self._observer_step(
+            obs._lp.copy(),
+            self._obs_in.copy(),
+            velocity,
+            self.nominal_inertia.copy(),
+            g,
+            self.config.dt,
+        )
+        obs._lp[...] = lp
+        obs.estimate[...] = estimate
 
 
 class FollowerController(_ObserverOutputs):

@@ -7,11 +7,12 @@ They are the evidence that the bilateral pair works: in free motion the follower
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .bilateral import BilateralConfig
+from .bilateral import BilateralConfig, BilateralController
 from .hand import ImpedanceHand
 from .kinematics import solve_ik
 from .robot import N_JOINTS, ArmIndex, load_model
@@ -95,14 +96,18 @@ def free_motion(
     speed: float = 1.0,
     config: BilateralConfig | None = None,
     progress: bool = False,
+    controller: Callable = BilateralController,
 ) -> TeleopRun:
-    """The hand swings the leader's Joint1 (peak speed about ``speed`` rad/s) and nods Joint2/3."""
+    """The hand swings the leader's Joint1 (peak speed about ``speed`` rad/s) and nods Joint2/3.
+
+    ``controller``: the 1 kHz law, as :class:`~bimode_edu.control.sim.BilateralSim` takes it
+    (the closed-loop exercises pass one with a student's observer or law hooked in)."""
     if not 0 < speed <= 2.0:
         raise ValueError(f"speed = {speed!r} rad/s: expected 0 < speed <= 2")
     if not duration >= 0.5:
         raise ValueError(f"duration = {duration!r} s: expected at least 0.5 s")
     q0 = pose_for_tip(FREE_TIP, FREE_PITCH)
-    sim = BilateralSim(config=config)
+    sim = BilateralSim(config=config, controller=controller)
     sim.reset(np.stack([q0, q0]))
     t = np.arange(int(round(duration / sim.config.dt))) * sim.config.dt
     omega = 2.0  # rad/s
@@ -133,17 +138,19 @@ def press(
     push: float = 2.0,
     config: BilateralConfig | None = None,
     progress: bool = False,
+    controller: Callable = BilateralController,
 ) -> TeleopRun:
     """The hand lowers the leader until the follower meets the block, then leans on it (``push`` N).
 
     Approach over 1 s, push from 1.5 s; the steady window is the last second (at least 0.5 s).
+    ``controller``: as :func:`free_motion`'s.
     """
     check_push(push)
     if duration < 2.0:
         raise ValueError(f"duration = {duration!r} s: expected at least 2 s (approach, settle)")
     above = pose_for_tip(ABOVE_TIP, PRESS_PITCH)
     below = pose_for_tip(PRESS_TIP, PRESS_PITCH)  # 1 cm under the block's top: never reached
-    sim = BilateralSim(config=config)
+    sim = BilateralSim(config=config, controller=controller)
     sim.reset(np.stack([above, above]))
     t = np.arange(int(round(duration / sim.config.dt))) * sim.config.dt
     s = np.clip(t / 1.0, 0.0, 1.0)[:, None]

@@ -35,7 +35,7 @@ import itertools
 import math
 import os
 import time as _time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,16 +81,30 @@ class ChunkExecutor:
     of future steps with weight exp(-m (k-1-i)) for its entry i (the same, up to a factor that
     cancels, as ACT's exp(-m age rank) with the oldest chunk weighted 1). ``"chunk"``: a query
     every k steps, played out in full.
+
+    ``ensemble`` (``"ensemble"`` only; None: the ring above): a function ``(predictions (n, 15),
+    m) -> (15,)`` that makes each step's reference from the n predictions earlier chunks made
+    for it, oldest first (exercise 6.1's ``ensemble_step``), called once per rollout and step;
+    the closed-loop exercise 6.4 drives a rollout with a student's.
     """
 
     def __init__(
-        self, n: int, k: int, execution: str = DEFAULT_EXECUTION, m: float = ENSEMBLE_M
+        self,
+        n: int,
+        k: int,
+        execution: str = DEFAULT_EXECUTION,
+        m: float = ENSEMBLE_M,
+        ensemble: Callable | None = None,
     ) -> None:
         if execution not in EXECUTIONS:
             raise ValueError(f"execution = {execution!r}: expected one of {EXECUTIONS}")
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not np.isfinite(m):
             raise ValueError(f"ensemble m = {m!r}: expected a finite number")
-        self.k, self.execution = k, execution
+        if ensemble is not None and execution != "ensemble":
+            raise ValueError(f"an ensemble function is for execution 'ensemble', not {execution!r}")
+        self.k, self.execution, self.m = k, execution, m
+        self._ensemble = ensemble
+        self._predictions: dict[int, list[np.ndarray]] = {}  # step -> [(B, 15)], oldest first
         self._num = np.zeros((n, k + 1, 15))  # ring over future steps
         self._den = np.zeros(k + 1)
         # (k,) entry i's weight; math.exp, not np.exp, whose SIMD loop rounds per CPU
@@ -101,6 +115,10 @@ class ChunkExecutor:
 
     def add(self, step: int, chunk: np.ndarray) -> None:
         """Chunk (B, k, 15) predicted at ``step`` for steps step+1..step+k."""
+        if self._ensemble is not None:
+            for i in range(self.k):
+                self._predictions.setdefault(step + 1 + i, []).append(chunk[:, i].copy())
+            return
         slots = (step + 1 + np.arange(self.k)) % (self.k + 1)
         if self.execution == "chunk":
             self._num[:, slots] = chunk
@@ -111,6 +129,12 @@ class ChunkExecutor:
 
     def target(self, step: int) -> np.ndarray:
         """(B, 15) reference for ``step``; its slot is freed for step + k + 1."""
+        if self._ensemble is not None:
+            predicted = self._predictions.pop(step, None)
+            if not predicted:
+                raise RuntimeError(f"no chunk predicted step {step}")
+            stacked = np.stack(predicted, axis=1)  # (B, n, 15), oldest first
+            return np.stack([np.asarray(self._ensemble(p, self.m), dtype=float) for p in stacked])
         slot = step % (self.k + 1)
         if self._den[slot] <= 0:
             raise RuntimeError(f"no chunk predicted step {step}")
@@ -191,9 +215,10 @@ class PolicyLeader:
         execution: str = DEFAULT_EXECUTION,
         m: float = ENSEMBLE_M,
         zu_draws: np.random.Generator | None = None,
+        ensemble: Callable | None = None,
     ) -> None:
         self.policy, self.z_c, self.per_step = policy, z_c, per_step
-        self.executor = ChunkExecutor(len(z_c), policy.chunk, execution, m)
+        self.executor = ChunkExecutor(len(z_c), policy.chunk, execution, m, ensemble)
         # z_u at inference: 0 (the paper's), or a new draw from the prior N(0, I) at every query
         self.zu_draws = zu_draws
         self.current = start.copy()  # (B, 15) the leader starts where the follower rests
@@ -376,6 +401,7 @@ def run_rollouts(
     config: BilateralConfig | None = None,
     progress: bool = False,
     zu: str = "zero",
+    ensemble: Callable | None = None,
 ) -> list[Rollout]:
     """Rollouts side by side, one batched policy forward per 10 ms; each trial is
     (y_temp, y_phys, seed) with directives in [0, 1]. ``zu``: z_u at inference, "zero" (the
@@ -385,14 +411,15 @@ def run_rollouts(
     A rollout ends once it has completed three strokes and the final hold, or at ``time_limit``
     (s; default 1.5 x the longest training demonstration). ``duration`` (s) instead runs every
     rollout exactly that long. Deterministic for a given batch; a trial run in another batch
-    may differ in the last bits of the policy's arithmetic.
+    may differ in the last bits of the policy's arithmetic. ``ensemble``: the function that
+    ensembles each step's predictions (``execution="ensemble"``; see :class:`ChunkExecutor`).
     """
     policy = policy if isinstance(policy, TrainedPolicy) else TrainedPolicy(policy)
     if not trials:
         raise ValueError("trials is empty: expected at least one (y_temp, y_phys, seed)")
     trials = [_checked(t) for t in trials]  # each directive checked once, here
     z_c = np.stack([policy.command(yt, yp) for yt, yp, _ in trials])  # (B, S)
-    ChunkExecutor(1, policy.chunk, execution, ensemble_m)  # bad options fail before the sim
+    ChunkExecutor(1, policy.chunk, execution, ensemble_m, ensemble)  # bad options fail first
     limit = _run_limit(policy, duration, time_limit)
 
     if zu not in ("zero", "prior"):
@@ -402,7 +429,7 @@ def run_rollouts(
         draws = np.random.default_rng([0x20_75, *(int(s) for _, _, s in trials)])
 
     def make_leader(start, per_step):
-        return PolicyLeader(policy, z_c, start, per_step, execution, ensemble_m, draws)
+        return PolicyLeader(policy, z_c, start, per_step, execution, ensemble_m, draws, ensemble)
 
     started = _time.perf_counter()
     # One intra-op thread, as in the evaluation's workers: a forward pass every 10 ms is too small

@@ -1,6 +1,9 @@
-"""Exercises that students solve in the notebooks and the package checks: 22 of them, each where
+"""Exercises that students solve in the notebooks and the package checks: 29 of them, each where
 its notebook has just taught the idea (``bimode-edu exercises list`` and the book's "Teaching
-with bimode-edu" page say which teaches what).
+with bimode-edu" page say which teaches what). Seven of them close the loop
+(:mod:`~bimode_edu.exercises.loops`): a function the student wrote for an earlier exercise runs
+inside the real system (the bilateral pair, the 45 demonstrations, a rollout of the published
+policy, Table II) beside the library's own, and passes when the system behaves as the library's.
 
 In a notebook::
 
@@ -21,12 +24,26 @@ from __future__ import annotations
 
 from typing import Any
 
-from . import closed_loop, control, features, learning
+from . import closed_loop, control, features, learning, loops
 from .checker import Exercise, Result, run_check
 
-#: Every exercise by its id ("1.1" ...), in notebook order.
+
+def _notebook(e: Exercise) -> int:
+    return int(e.id.split(".")[0])
+
+
+#: Every exercise by its id ("1.1" ...), in notebook order (a closed-loop exercise after the
+#: others of its notebook, whose functions it runs).
 EXERCISES: dict[str, Exercise] = {
-    e.id: e for module in (control, features, learning, closed_loop) for e in module.EXERCISES
+    e.id: e
+    for e in sorted(
+        (
+            e
+            for module in (control, features, learning, closed_loop, loops)
+            for e in module.EXERCISES
+        ),
+        key=_notebook,
+    )
 }
 
 

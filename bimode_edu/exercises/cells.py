@@ -300,4 +300,138 @@ duration_at_075 = line.slope * 0.75 + line.intercept""",
 ordering_prediction = "yes" if mde["bimode"] < mde["baseline"] else "no"''',
         check='check("8.3", ordering_prediction, table=record)',
     ),
+    "1.5": Cells(
+        prompt="Close the loop on exercise 1.2: the cell runs both teleoperation experiments "
+        "above, free motion and pressing on the block, with **your** `observer_step` as every DOB "
+        "and RFOB of both arms (the library's pseudo-derivative and law around it), beside "
+        "the same runs with the library's observers. The figure shows yours in blue over the "
+        "library's in grey. It passes when your pair tracks and balances as the library's "
+        "does: per joint, the free-motion tracking RMS, and in steady contact the RMS of "
+        "$\\tau_l + \\tau_f$, the follower's reaction torque and the tracking RMS, each within "
+        "5 % (and 0.05 mrad, 0.005 Nm) of the library's run. Nothing to write: run it once "
+        "1.2 passes.",
+        stub="""from bimode_edu.exercises.loops import pair_with
+
+run = pair_with(observer_step=observer_step)  # your 1.2 in both arms' DOB and RFOB
+run.figure()
+plt.show()""",
+        solution="""from bimode_edu.exercises.loops import pair_with
+
+run = pair_with(observer_step=observer_step)  # your 1.2 in both arms' DOB and RFOB
+run.figure()
+plt.show()""",
+        check='check("1.5", observer_step)',
+    ),
+    "1.6": Cells(
+        prompt="Close the loop on exercise 1.3: the same two experiments with **your** "
+        "`follower_command` as the follower's law (the library's observers and leader law "
+        "around it). It passes when the follower tracks the leader and the contact balances as "
+        "under the library's law: the same four measures per joint, within the same tolerance. "
+        "A missing or wrong channel shows in the figure: tracking in free motion, the balance "
+        "$\\tau_l + \\tau_f$ in contact.",
+        stub="""from bimode_edu.exercises.loops import pair_with
+
+run = pair_with(follower_law=follower_command)  # your 1.3 as the follower's law
+run.figure()
+plt.show()""",
+        solution="""from bimode_edu.exercises.loops import pair_with
+
+run = pair_with(follower_law=follower_command)  # your 1.3 as the follower's law
+run.figure()
+plt.show()""",
+        check='check("1.6", follower_command)',
+    ),
+    "2.3": Cells(
+        prompt="Close the loop on exercise 2.1: the cell runs **your** `count_strokes` on every "
+        "demonstration of the dataset (the 45 of notebook 03; quick mode: 9), on the follower's"
+        " 1 kHz Joint1 as recorded, beside the library's `detect_strokes`. It passes when your "
+        "count equals the library's on every trial; the figure shows both counts per trial and "
+        "the trace of the first trial where they differ.",
+        stub="""from bimode_edu.exercises.loops import count_on_demonstrations
+
+run = count_on_demonstrations(count_strokes)  # your 2.1 on every demonstration
+run.figure()
+plt.show()""",
+        solution="""from bimode_edu.exercises.loops import count_on_demonstrations
+
+run = count_on_demonstrations(count_strokes)  # your 2.1 on every demonstration
+run.figure()
+plt.show()""",
+        check='check("2.3", count_strokes)',
+    ),
+    "3.4": Cells(
+        prompt="Close the loop on exercise 3.1: the cell runs **your** `physical_feature` on every "
+        "demonstration (45; quick mode 9), on its recorded torques and the library's first "
+        "three strokes, and fits the physical reference line through your features. It passes "
+        "when every trial's feature and that line's $a$, $b$ and $R$ equal the library's "
+        "(within $10^{-6}$ relative); the figure draws your trials and line beside the "
+        "library's.",
+        stub="""from bimode_edu.exercises.loops import features_on_demonstrations
+
+run = features_on_demonstrations(physical_feature)  # your 3.1 on every demonstration
+run.figure()
+plt.show()""",
+        solution="""from bimode_edu.exercises.loops import features_on_demonstrations
+
+run = features_on_demonstrations(physical_feature)  # your 3.1 on every demonstration
+run.figure()
+plt.show()""",
+        check='check("3.4", physical_feature)',
+    ),
+    "3.5": Cells(
+        prompt="Close the loop on exercise 3.2: the cell fits **your** `reference_line` to the "
+        "demonstrations' features, on both axes (temporal by speed, physical by force), and "
+        "draws your lines beside the library's. It passes when $a$, $b$ and $R$ of both axes "
+        "equal the library's (within $10^{-6}$ relative): these are the lines every MDE in "
+        "notebooks 06–08 is measured against.",
+        stub="""from bimode_edu.exercises.loops import lines_of_demonstrations
+
+run = lines_of_demonstrations(reference_line)  # your 3.2 on the demonstrations
+run.figure()
+plt.show()""",
+        solution="""from bimode_edu.exercises.loops import lines_of_demonstrations
+
+run = lines_of_demonstrations(reference_line)  # your 3.2 on the demonstrations
+run.figure()
+plt.show()""",
+        check='check("3.5", reference_line)',
+    ),
+    "6.4": Cells(
+        prompt="Close the loop on exercise 6.1: the cell runs one rollout of the published Bi-MoDe "
+        "(fast and strong, seed 0; quick mode: 3 s of the quick preset's policy) with **your** "
+        "`ensemble_step` turning the chunks into the leader reference (ACT's ensembling, $m = "
+        "0.01$), beside the same rollout with the library's ensembling. It passes when your "
+        "rollout completes the library's strokes (and succeeds as it does), the follower stays "
+        "within 2 mrad of the library's at every tick, and both features match (0.02 s, 0.005 "
+        "Nm).",
+        stub="""from bimode_edu.exercises.loops import rollout_with
+
+run = rollout_with(ensemble_step)  # your 6.1 ensembles the policy's chunks
+run.figure()
+plt.show()""",
+        solution="""from bimode_edu.exercises.loops import rollout_with
+
+run = rollout_with(ensemble_step)  # your 6.1 ensembles the policy's chunks
+run.figure()
+plt.show()""",
+        check='check("6.4", ensemble_step)',
+    ),
+    "7.3": Cells(
+        prompt="Close the loop on exercise 7.2: the cell applies **your** `main_effect` to the "
+        "committed run's Table II (`book/results/cpu/table.json`, as `load_results` reads it): "
+        "both factors on the task success rate, the two MDEs and the two slope ratios, as means"
+        " and for each training seed. It passes when every main effect equals the library's; "
+        "the figure draws yours beside the library's.",
+        stub="""from bimode_edu.exercises.loops import effects_on_table
+
+run = effects_on_table(main_effect)  # your 7.2 on the committed Table II
+run.figure()
+plt.show()""",
+        solution="""from bimode_edu.exercises.loops import effects_on_table
+
+run = effects_on_table(main_effect)  # your 7.2 on the committed Table II
+run.figure()
+plt.show()""",
+        check='check("7.3", main_effect)',
+    ),
 }

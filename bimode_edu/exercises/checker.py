@@ -1,14 +1,18 @@
 """The checker behind every exercise: it runs a student's answer on a set of cases and says pass,
 "not done yet", or which case failed (expected against got) with a hint, never a traceback.
 
-An :class:`Exercise` is one of three kinds:
+An :class:`Exercise` is one of four kinds:
 
 * ``implement``: the answer is a function the library has; each :class:`Case` calls it and
   compares what it returns with the reference (the library's own function) within a tolerance;
 * ``predict``: the answer is a number or a word written down *before* the cell that measures it
   runs; the check compares it with what the measurement gives;
 * ``explore``: the answer is a value the student found (a directive, a level); the check runs
-  the library on it and compares the outcome with the goal.
+  the library on it and compares the outcome with the goal;
+* ``closed-loop``: the answer is the function of an earlier implement-exercise, which the check
+  runs inside the real system (the bilateral pair, the demonstrations, a rollout, Table II:
+  :mod:`~bimode_edu.exercises.loops`) beside the library's own run; it passes when the closed
+  system behaves as the library's does. It has a time limit of its own (``time_limit_s``).
 
 Why a checker of our own and not otter-grader or nbgrader: both grade notebooks assigned from a
 master (otter's ``grader.check`` needs the tests an ``otter assign`` run writes beside the
@@ -55,7 +59,9 @@ from typing import Any
 import numpy as np
 
 #: The kinds of exercise.
-KINDS = ("implement", "predict", "explore")
+KINDS = ("implement", "predict", "explore", "closed-loop")
+#: The kinds whose answer is a function.
+FUNCTION_KINDS = ("implement", "closed-loop")
 
 #: Seconds one check (all its cases together) may take before it says that the answer "did not
 #: return"; the environment variable ``BIMODE_EDU_TIME_LIMIT`` (seconds, 0 for none) overrides it.
@@ -102,6 +108,9 @@ class Exercise:
     #: implement: what the function returns, each with its unit ("velocity (rad/s)"), one per
     #: value of a returned tuple; a failing case names the one that differs.
     returns: tuple[str, ...] = ()
+    #: Seconds its check may take when ``BIMODE_EDU_TIME_LIMIT`` is not set; None:
+    #: :data:`TIME_LIMIT_S` (a closed-loop check runs the system twice and takes longer).
+    time_limit_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -154,15 +163,19 @@ def run_check(exercise: Exercise, answer: Any, **measured: Any) -> Result:
     def fail(message: str) -> Result:
         return Result(exercise, "fail", f"{message}\nHint: {exercise.hint}")
 
-    if exercise.kind == "implement" and not callable(answer):
+    if exercise.kind in FUNCTION_KINDS and not callable(answer):
         return fail(f"expected a function (a def), got {_kind_of(answer)}")
     progress = _Progress()
     token = _PROGRESS.set(progress)
     try:
-        problem = within_time_limit(lambda: exercise.check_answer(answer, **measured), progress)
+        problem = within_time_limit(
+            lambda: exercise.check_answer(answer, **measured), progress, exercise.time_limit_s
+        )
     except KeyboardInterrupt:
         raise
-    except NotImplementedError:
+    except NotImplementedError as err:
+        if exercise.kind == "closed-loop":  # the earlier exercise is still its stub
+            return Result(exercise, "not done", f"not done yet: {err}")
         why = "run the measuring cell first" if not measured else "replace the NotImplementedError"
         return Result(exercise, "not done", f"not done yet: {why}")
     except _StudentError as err:
@@ -213,18 +226,22 @@ _PROGRESS: contextvars.ContextVar[_Progress | None] = contextvars.ContextVar(
 )
 
 
-def time_limit() -> float:
-    """Seconds a check may take: ``BIMODE_EDU_TIME_LIMIT`` if set to a number, else
-    :data:`TIME_LIMIT_S`; 0 or less: no limit."""
+def time_limit(default: float | None = None) -> float:
+    """Seconds a check may take: ``BIMODE_EDU_TIME_LIMIT`` if set to a number, else ``default``
+    (an exercise's own ``time_limit_s``) or :data:`TIME_LIMIT_S`; 0 or less: no limit."""
+    fallback = float(TIME_LIMIT_S if default is None else default)
     text = os.environ.get(TIME_LIMIT_VARIABLE, "").strip()
     try:
-        return float(text) if text else float(TIME_LIMIT_S)
+        return float(text) if text else fallback
     except ValueError:
-        return float(TIME_LIMIT_S)
+        return fallback
 
 
-def within_time_limit(run: Callable[[], Any], progress: _Progress | None = None) -> Any:
-    """``run()``, stopped with :class:`TimeLimitExceeded` after :func:`time_limit` seconds.
+def within_time_limit(
+    run: Callable[[], Any], progress: _Progress | None = None, default: float | None = None
+) -> Any:
+    """``run()``, stopped with :class:`TimeLimitExceeded` after :func:`time_limit` seconds
+    (``default``: the exercise's own limit where the environment sets none).
 
     How: on POSIX (Linux, macOS) in the main thread, which is where a Jupyter kernel runs a cell,
     the call runs right there under ``signal.setitimer``; its SIGALRM raises in the student's
@@ -236,7 +253,7 @@ def within_time_limit(run: Callable[[], Any], progress: _Progress | None = None)
     daemon worker thread that the check waits for: a thread cannot be killed, so the message
     says that it may still be running and that a kernel restart stops it.
     """
-    limit = time_limit()
+    limit = time_limit(default)
     if limit <= 0 or not math.isfinite(limit):
         return run()
     if hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread():

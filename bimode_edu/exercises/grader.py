@@ -31,9 +31,9 @@ How a submission is graded:
    random token, in a folder outside the kernel's, named only in that last request's source;
    nothing the notebook prints is read (a notebook that prints "✓ ... passed" gets nothing for it).
 
-Points: :data:`POINTS` per kind (implement 3, predict 1, explore 2), for a pass only; a notebook's
-total and the batch's are summed. :func:`exit_code`: 0 every exercise of every submission passed,
-1 some exercise did not, 2 some submission could not be graded.
+Points: :data:`POINTS` per kind (implement 3, predict 1, explore 2, closed-loop 2), for a pass
+only; a notebook's total and the batch's are summed. :func:`exit_code`: 0 every exercise of every
+submission passed, 1 some exercise did not, 2 some submission could not be graded.
 
 What this does not do: sandbox. The students' code runs as the user who grades, with that user's
 files and network; what is said above holds against mistakes and against the forgeries a notebook
@@ -80,7 +80,7 @@ from . import EXERCISES
 from .cells import CELLS
 
 #: Points for a passed exercise, by its kind (an implement-exercise is the most work).
-POINTS = {"implement": 3, "predict": 1, "explore": 2}
+POINTS = {"implement": 3, "predict": 1, "explore": 2, "closed-loop": 2}
 
 #: What a grade says of an exercise: the check's three, "missing" (its answer is not defined: its
 #: cell was deleted or never ran) and "not graded" (the submission could not be graded).
@@ -132,7 +132,9 @@ class Answer:
 
 def answer_of(eid: str) -> Answer:
     """The :class:`Answer` of exercise ``eid``, from :data:`~bimode_edu.exercises.cells.CELLS`: the
-    name the stub's ``def NAME(`` or ``NAME = ...`` defines, and its check line's arguments."""
+    name its check call passes (``check("1.5", observer_step)``: a closed-loop exercise's stub
+    runs an earlier exercise's function), else the one its stub's ``def NAME(`` or ``NAME = ...``
+    defines; and its check line's arguments."""
     cells = CELLS[eid]
     names = [
         n.name if isinstance(n, ast.FunctionDef) else n.targets[0].id
@@ -156,9 +158,10 @@ def answer_of(eid: str) -> Answer:
             setup.append(ast.unparse(statement))
     if call is None:
         raise ValueError(f"exercise {eid}: its check calls no check(...)")
+    passed = call.args[1] if len(call.args) > 1 else None
     return Answer(
         exercise=eid,
-        name=names[-1],
+        name=passed.id if isinstance(passed, ast.Name) else names[-1],
         setup="\n".join(setup),
         measured={k.arg: ast.unparse(k.value) for k in call.keywords if k.arg},
     )
@@ -264,7 +267,7 @@ def _bimode_edu_grade(answers, out, limit):
             if a["name"] not in user:
                 return "missing", f"`{a['name']}` is not defined: {a['where']}"
             answer = user[a["name"]]
-            if exercise.kind != "implement":
+            if exercise.kind not in ("implement", "closed-loop"):  # a function: taken as it is
                 try:
                     answer = plain(answer)
                 except TypeError as err:

@@ -59,7 +59,12 @@ def _with_source(cell: dict, source: str, solved: bool) -> dict:
 
 
 #: How each kind reads in a prompt.
-KIND_WORDS = {"implement": "implement", "predict": "predict, then run", "explore": "explore"}
+KIND_WORDS = {
+    "implement": "implement",
+    "predict": "predict, then run",
+    "explore": "explore",
+    "closed-loop": "close the loop",
+}
 
 
 def prompt_markdown(eid: str) -> str:
