@@ -709,16 +709,21 @@ TABLE_METRICS = {
 
 
 def committed_table() -> dict:
-    """The committed run's record (``book/results/cpu/``, Table II and its provenance)."""
-    from ..experiment.reproduce import load_results
+    """The committed run's Table II (``book/results/cpu/table.json``; the wheel ships it as
+    ``bimode_edu/published/cpu-table.json``)."""
     from ..runtime.files import PACKAGE
+    from ..runtime.records import read_json
 
-    folder = PACKAGE.parent / "book" / "results" / "cpu"
-    if not (folder / "table.json").is_file():
-        raise AnswerError(
-            f"{folder}: the committed Table II is not here (a source checkout has it)"
-        )
-    return load_results(folder)
+    for path in (
+        PACKAGE / "published" / "cpu-table.json",
+        PACKAGE.parent / "book" / "results" / "cpu" / "table.json",
+    ):
+        if path.is_file():
+            return read_json(path)
+    raise AnswerError(
+        f"{PACKAGE}: the committed Table II is not here (neither published/cpu-table.json nor "
+        "a source checkout's book/results/cpu/table.json)"
+    )
 
 
 def table_values(record: dict) -> dict[str, dict[str, float]]:
