@@ -531,6 +531,20 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _our_notebooks() -> Path:
+    """The package's notebooks: a source checkout's ``notebooks/``, else ``./notebooks`` (the
+    wheel does not ship them); refused, saying to pass --from, where neither is."""
+    from .runtime.files import PACKAGE
+
+    for folder in (PACKAGE.parent / "notebooks", Path("notebooks")):
+        if any(folder.glob("[0-9]*.ipynb")):
+            return folder
+    raise ValueError(
+        f"no notebooks in {PACKAGE.parent / 'notebooks'} nor ./notebooks (an installed package "
+        "does not hold them): pass --from DIR, the notebooks/ folder of a checkout"
+    )
+
+
 def _bench(args: argparse.Namespace) -> int:
     if args.stops:
         return _bench_stops(args)
@@ -1045,7 +1059,7 @@ _EXERCISES_WHAT = {
 def _exercises(args: argparse.Namespace) -> int:
     from .exercises import EXERCISES
     from .exercises.notebooks import write_versions
-    from .runtime.files import PACKAGE, check_output_dir, write_json
+    from .runtime.files import check_output_dir, write_json
 
     if args.action != "grade" and args.notebooks:
         raise ValueError(
@@ -1059,7 +1073,7 @@ def _exercises(args: argparse.Namespace) -> int:
     if args.action in ("solve", "student"):
         if args.out is None:
             raise ValueError(f"exercises {args.action}: --out FOLDER is needed")
-        source = Path(args.source) if args.source else PACKAGE.parent / "notebooks"
+        source = Path(args.source) if args.source else _our_notebooks()
         out = check_output_dir(args.out)
         written = write_versions(source, out, solved=args.action == "solve", force=args.force)
         what = "solved" if args.action == "solve" else "blank, as students get them"

@@ -582,11 +582,14 @@ ROLLOUT = (1.0, 1.0, 0)
 def _policy(quick: bool):
     """The published Bi-MoDe of training seed 0 (quick mode: the quick preset's, as notebook 06
     uses), from the cache or the published files."""
-    from ..experiment.reproduce import ensure_policies
+    from ..learning.model import PolicyConfig
     from ..learning.policy import TrainedPolicy
+    from ..learning.train import ensure_policy
+    from ..runtime.presets import DEMOS_PER_CONDITION
 
     preset = "quick" if quick else "cpu"
-    return TrainedPolicy(ensure_policies([("bimode", 0)], preset, progress=False)[("bimode", 0)])
+    config = PolicyConfig.named("bimode", preset)
+    return TrainedPolicy(ensure_policy(config, 0, DEMOS_PER_CONDITION[preset], progress=False))
 
 
 def _rollout(ensemble: Callable | None, quick: bool):
