@@ -1199,7 +1199,8 @@ def test_list_solve_and_student_print_no_doubled_word(tmp_path, capsys):
     printed = []
     assert main(["exercises", "list"]) == 0
     for action in ("solve", "student"):
-        assert main(["exercises", action, "--out", str(tmp_path / action)]) == 0
+        src = ["--from", str(ROOT / "notebooks")]  # the checkout's (a wheel holds none)
+        assert main(["exercises", action, "--out", str(tmp_path / action), *src]) == 0
     printed.append(capsys.readouterr().out)
     for text in printed:
         for line in text.splitlines():
@@ -1222,6 +1223,8 @@ def _exercises_cli(argv: list[str], capsys) -> tuple[int, str]:
     from bimode_edu.cli import main
 
     capsys.readouterr()
+    if argv[0] in ("solve", "student") and "--from" not in argv:  # (a wheel holds none)
+        argv = [*argv, "--from", str(ROOT / "notebooks")]
     code = main(["exercises", *argv])
     return code, capsys.readouterr().err.strip()
 
@@ -1539,3 +1542,19 @@ def test_the_default_paths_are_unchanged_by_the_hooks():
     )
     assert np.allclose(plain.recording.theta_true, hooked.recording.theta_true, atol=1e-9)
     assert np.abs(plain.recording.tau - hooked.recording.tau).max() < 1e-9
+
+
+def test_solve_without_from_where_no_notebooks_are_says_to_pass_from(tmp_path, monkeypatch, capsys):
+    """An installed wheel holds no notebooks: ``solve`` says where it looked and what to pass."""
+    from bimode_edu import cli
+    from bimode_edu.runtime import files
+
+    monkeypatch.setattr(files, "PACKAGE", tmp_path / "site-packages" / "bimode_edu")
+    monkeypatch.chdir(tmp_path)
+    code, err = _exercises_cli(["solve", "--out", str(tmp_path / "out"), "--from", ""], capsys)
+    assert cli is not None and code == 2
+    assert err == (
+        f"bimode-edu exercises: error: no notebooks in {tmp_path / 'site-packages' / 'notebooks'}"
+        " nor ./notebooks (an installed package does not hold them): pass --from DIR, the "
+        "notebooks/ folder of a checkout"
+    )

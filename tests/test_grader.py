@@ -355,8 +355,9 @@ def test_the_exit_code_is_0_only_when_everything_passed(tmp_path, capsys, monkey
     from bimode_edu.cli import main
 
     monkeypatch.setenv("BIMODE_EDU_QUICK", "1")
-    assert main(["exercises", "solve", "--out", str(tmp_path / "solved")]) == 0
-    assert main(["exercises", "student", "--out", str(tmp_path / "blank")]) == 0
+    src = ["--from", str(ROOT / "notebooks")]  # the checkout's (a wheel holds none)
+    assert main(["exercises", "solve", "--out", str(tmp_path / "solved"), *src]) == 0
+    assert main(["exercises", "student", "--out", str(tmp_path / "blank"), *src]) == 0
     capsys.readouterr()
     assert main(["exercises", "grade", str(tmp_path / "solved" / "04_model.ipynb")]) == 0
     graded = capsys.readouterr().out
